@@ -1,0 +1,132 @@
+"""Image input: any raster of one glyph → the canvas frame.
+
+Reads PNG/JPEG/GIF/WebP/BMP (anything Pillow opens), any size and mode (grey, RGB, RGBA,
+palette, 16-bit); composites alpha on white; finds the ink (dark on light, or light on
+dark: decided from the border, ``invert`` forces it); crops to the ink's bounding box and
+places it in the same frame as font glyphs (longest side 0.8 of the canvas, centred).
+
+The recorded ``Transform`` maps image pixel coordinates (origin top-left, y down, pixel
+``(i, j)`` covering ``[j, j+1] x [i, i+1]``) to the canvas, so outputs can be written back
+in the image's own pixel coordinates.
+"""
+from __future__ import annotations
+
+import warnings
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from .errors import ImageError
+from .frame import Transform, frame_for_bounds
+
+#: Larger images are refused before they are decoded (decompression bombs).
+MAX_PIXELS = 50_000_000
+IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg", ".gif", ".webp", ".bmp", ".tif", ".tiff")
+#: Ink level (0..1) that counts as ink when finding the bounding box.
+INK_THRESHOLD = 0.5
+
+
+@dataclass
+class ImageSample:
+    path: str
+    ink: np.ndarray  # (res, res) float32 in [0, 1] on the canvas
+    transform: Transform  # image pixels → canvas
+    size: tuple[int, int]  # (width, height) of the source image
+    inverted: bool
+
+    @property
+    def raster(self) -> np.ndarray:
+        return np.round(self.ink * 255).astype(np.uint8)
+
+
+def read_ink(path, invert: bool | None = None) -> tuple[np.ndarray, bool]:
+    """The image as ink coverage in [0, 1] (float32, (H, W)) and whether it was inverted."""
+    from PIL import Image, UnidentifiedImageError
+    path = Path(path)
+    if not path.exists():
+        raise ImageError("no such file", path)
+    if path.is_dir():
+        raise ImageError("is a directory, not an image", path)
+    old = Image.MAX_IMAGE_PIXELS
+    try:
+        Image.MAX_IMAGE_PIXELS = MAX_PIXELS
+        with warnings.catch_warnings():
+            warnings.simplefilter("error", Image.DecompressionBombWarning)
+            with Image.open(path) as im:
+                w, h = im.size
+                if w * h > MAX_PIXELS:
+                    raise ImageError(f"image is {w}x{h}, more than {MAX_PIXELS} pixels", path)
+                im.seek(0)  # animated: the first frame
+                grey = _to_grey(im)
+    except ImageError:
+        raise
+    except (UnidentifiedImageError, Image.DecompressionBombError,
+            Image.DecompressionBombWarning) as e:
+        raise ImageError(f"not a readable image ({str(e).splitlines()[0][:160]})", path) from None
+    except (OSError, ValueError, SyntaxError) as e:
+        raise ImageError(f"cannot decode image ({str(e).splitlines()[0][:160]})", path) from None
+    finally:
+        Image.MAX_IMAGE_PIXELS = old
+    if invert is None:
+        border = np.concatenate([grey[0], grey[-1], grey[:, 0], grey[:, -1]])
+        invert = bool(np.median(border) < 0.5)  # dark background: light ink
+    ink = grey if invert else 1.0 - grey
+    return ink.astype(np.float32), invert
+
+
+def _to_grey(im) -> np.ndarray:
+    """Luminance in [0, 1], alpha composited on white."""
+    from PIL import Image
+    if im.mode in ("I;16", "I;16B", "I;16L", "I"):
+        a = np.asarray(im, dtype=np.float64)
+        top = 65535.0 if im.mode.startswith("I;16") or a.max() > 255 else 255.0
+        return np.clip(a / top, 0, 1)
+    if im.mode == "F":
+        a = np.asarray(im, dtype=np.float64)
+        return np.clip(a / (a.max() if a.max() > 1 else 1.0), 0, 1)
+    if im.mode == "P" or im.mode == "PA":
+        im = im.convert("RGBA")
+    if im.mode in ("RGBA", "LA", "La", "RGBa"):
+        im = im.convert("RGBA")
+        bg = Image.new("RGBA", im.size, (255, 255, 255, 255))
+        im = Image.alpha_composite(bg, im)
+    im = im.convert("L")
+    return np.asarray(im, dtype=np.float64) / 255.0
+
+
+def ink_bounds(ink: np.ndarray, threshold: float = INK_THRESHOLD):
+    """Bounding box ``(x0, y0, x1, y1)`` in pixel coordinates of pixels above threshold."""
+    mask = ink >= threshold
+    if not mask.any():
+        return None
+    rows = np.flatnonzero(mask.any(1))
+    cols = np.flatnonzero(mask.any(0))
+    return float(cols[0]), float(rows[0]), float(cols[-1] + 1), float(rows[-1] + 1)
+
+
+def load_image(path, res: int = 128, invert: bool | None = None) -> ImageSample:
+    """Read an image and place its ink on the ``res``² canvas."""
+    from PIL import Image
+    ink, inverted = read_ink(path, invert)
+    h, w = ink.shape
+    if ink.max() - ink.min() < 1e-3:
+        raise ImageError("image is blank (a single colour, no glyph to find)", path)
+    bounds = ink_bounds(ink)
+    if bounds is None:
+        raise ImageError("no ink found (nothing darker than half-way)", path)
+    if bounds == (0.0, 0.0, float(w), float(h)) and ink.mean() > 0.95:
+        raise ImageError("image is all ink (no background to find a glyph on)", path)
+    t = frame_for_bounds(bounds, y_up=False)
+    # canvas [0, 1]² in image pixels; pad so the box lies inside, then resample (antialiased)
+    inv = t.inverse()
+    x0, y0 = inv.dx, inv.dy
+    x1, y1 = inv.sx + inv.dx, inv.sy + inv.dy
+    pad = int(np.ceil(max(0.0, -x0, -y0, x1 - w, y1 - h))) + 2
+    padded = np.pad(ink, pad)
+    img = Image.fromarray(padded.astype(np.float32))
+    box = (x0 + pad, y0 + pad, x1 + pad, y1 + pad)
+    out = img.resize((res, res), Image.Resampling.BOX if (x1 - x0) > res else
+                     Image.Resampling.BICUBIC, box=box)
+    arr = np.clip(np.asarray(out, dtype=np.float32), 0.0, 1.0)
+    return ImageSample(str(path), arr, t, (w, h), inverted)

@@ -1,0 +1,133 @@
+"""Training losses on distance fields (paper §4, DESIGN.md §4).
+
+All fields here are unsigned distances in canvas units (the unit square), on a square grid
+of ``res``² pixel centres, shaped ``(B, res*res)`` or ``(B, res, res)``.
+"""
+from __future__ import annotations
+
+import math
+
+import torch
+
+from .fields import distance_field
+
+#: Surface band: γ = 2 pixels of the loss grid (the paper: "twice the diameter of a voxel").
+BAND_PX = 2.0
+
+
+def smootherstep(x):
+    """``6x⁵ − 15x⁴ + 10x³`` on ``clamp(x, 0, 1)`` (Ebert et al.)."""
+    x = torch.clamp(x, 0.0, 1.0)
+    return x * x * x * (x * (6.0 * x - 15.0) + 10.0)
+
+
+def occupancy(d, res: int, band_px: float = BAND_PX):
+    """Smooth indicator of the curve: ``o = smootherstep(1 − d²/γ²)``, ``γ = band_px/res``.
+
+    It is 1 on the curve and 0 beyond γ: the smoothed Dirac δ{ker d²} of the paper.
+    """
+    g2 = (band_px / res) ** 2
+    return smootherstep(1.0 - d * d / g2)
+
+
+def surface_loss(d_pred, d_true, res: int, band_px: float = BAND_PX):
+    """``mean_x [ o_t(x)·d_p(x)² + o_p(x)·d_t(x)² ]`` over the grid.
+
+    The discrete surface loss (paper eq. 5, 9): where the true outline is, the predicted
+    squared distance must vanish, and vice versa: a grid version of the symmetric
+    variational Chamfer distance.
+    """
+    o_t = occupancy(d_true, res, band_px)
+    o_p = occupancy(d_pred, res, band_px)
+    return (o_t * d_pred * d_pred + o_p * d_true * d_true).flatten(1).mean(1)
+
+
+def field_normals(d, res: int, eps: float = 1e-12):
+    """Unit gradient of a field by central differences (one-sided at the border).
+
+    ``d``: (B, res, res) in canvas units; returns (B, res, res, 2) as (x, y) components.
+    The gradient is divided by the grid step first, so it has magnitude ≈ 1 and ``eps``
+    (in squared units of that) never mutes it near the outline.
+    """
+    d = d.reshape(d.shape[0], res, res)
+    h = 1.0 / res
+    gx = torch.empty_like(d)
+    gy = torch.empty_like(d)
+    gx[:, :, 1:-1] = (d[:, :, 2:] - d[:, :, :-2]) / (2 * h)
+    gx[:, :, 0] = (d[:, :, 1] - d[:, :, 0]) / h
+    gx[:, :, -1] = (d[:, :, -1] - d[:, :, -2]) / h
+    gy[:, 1:-1] = (d[:, 2:] - d[:, :-2]) / (2 * h)
+    gy[:, 0] = (d[:, 1] - d[:, 0]) / h
+    gy[:, -1] = (d[:, -1] - d[:, -2]) / h
+    n = torch.sqrt(gx * gx + gy * gy + eps)
+    return torch.stack([gx / n, gy / n], -1)
+
+
+def alignment_loss(d_pred, d_true, res: int):
+    """``mean_x [ 1 − ⟨n_t(x), n_p(x)⟩² ]`` with ``n = ∇d/|∇d|`` by central differences.
+
+    Sign-free (squared dot product): the normal alignment term of the paper (eq. 7).
+    """
+    n_p = field_normals(d_pred, res)
+    n_t = field_normals(d_true, res)
+    dot = (n_p * n_t).sum(-1)
+    return (1.0 - dot * dot).flatten(1).mean(1)
+
+
+def template_weight(step: int, alpha: float = 10.0, hold: int = 1500, decay: float = 500.0):
+    """``alpha · exp(−max(step − hold, 0) / decay)``: the reference code's schedule.
+
+    ``step`` is the optimisation step, kept in checkpoints so resuming keeps the schedule.
+    """
+    return alpha * math.exp(-max(step - hold, 0) / decay)
+
+
+def template_loss(points, template_points, mask):
+    """``mean over existing points of |p − p_template|²`` per sample.
+
+    ``points``, ``template_points``: (B, C, 2, 2) curve start and control points;
+    ``mask``: (B, C) curves that exist.  Multiply by ``template_weight(step)``.
+    """
+    sq = ((points - template_points) ** 2).sum(-1).sum(-1)  # (B, C)
+    m = mask.to(sq.dtype)
+    return (sq * m).sum(1) / m.sum(1).clamp(min=1)
+
+
+def sample_curves(segments, n_per_curve: int = 64):
+    """Points at uniform parameter steps on each curve, (B, C*n, 2): the Chamfer baseline's
+    sampling (uniform in t, not in arc length, as the paper criticises)."""
+    t = torch.linspace(0, 1, n_per_curve, dtype=segments.dtype, device=segments.device)
+    t = t[None, None, :, None]
+    a, b, c = segments[:, :, None, 0], segments[:, :, None, 1], segments[:, :, None, 2]
+    pts = (1 - t) ** 2 * a + 2 * (1 - t) * t * b + t * t * c
+    return pts.flatten(1, 2)
+
+
+def chamfer_loss(segments, mask, target_points, n_per_curve: int = 64):
+    """Chamfer baseline: ``mean_x min_y |x−y|² + mean_y min_x |x−y|²``.
+
+    ``x`` sampled uniformly in t on the predicted curves that exist (``mask``), ``y``
+    sampled on the true outline (``target_points`` (B, M, 2)).
+    """
+    x = sample_curves(segments, n_per_curve)  # (B, N, 2)
+    keep = mask[:, :, None].expand(-1, -1, n_per_curve).flatten(1)  # (B, N)
+    d2 = torch.cdist(x, target_points) ** 2  # (B, N, M)
+    big = torch.finfo(d2.dtype).max
+    d2m = torch.where(keep[:, :, None], d2, torch.full_like(d2, big))
+    x_to_y = d2.min(2).values
+    x_to_y = (x_to_y * keep).sum(1) / keep.sum(1).clamp(min=1)
+    y_to_x = d2m.min(1).values.mean(1)
+    return x_to_y + y_to_x
+
+
+def predicted_field(segments, mask, grid, strokes=None):
+    """Distance field of predicted curves (stroke-lifted), (B, P): see ``fields``."""
+    return distance_field(segments, grid, strokes=strokes, valid=mask)
+
+
+def stroke_lift(d, s):
+    """Per-curve stroke thickening: ``d_s = max(d − s, 0)``.
+
+    ``distance_field`` applies it inside its minimum over curves (the paper's "lifting").
+    """
+    return torch.clamp(d - s, min=0.0)

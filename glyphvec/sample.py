@@ -1,0 +1,40 @@
+"""A glyph placed on the canvas: raster, frame and exact target field (DESIGN.md §1)."""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .fonts import Glyph
+from .frame import Transform, frame_for_bounds
+from .outline import Outline
+from .raster import rasterize
+
+
+@dataclass
+class GlyphSample:
+    char: str
+    raster: np.ndarray  # (res, res) uint8, ink = 255
+    transform: Transform  # source units → canvas
+    outline: Outline  # canvas units
+    advance: float = 0.0
+    field: np.ndarray | None = None  # (res, res) float32, pixels
+
+    @property
+    def res(self) -> int:
+        return self.raster.shape[0]
+
+
+def place(outline_src: Outline, y_up: bool = True) -> tuple[Transform, Outline]:
+    t = frame_for_bounds(outline_src.bounds(), y_up=y_up)
+    return t, outline_src.transformed(t)
+
+
+def sample_glyph(glyph: Glyph, res: int = 128, field: bool = False,
+                 field_res: int | None = None) -> GlyphSample:
+    t, oc = place(glyph.outline)
+    s = GlyphSample(glyph.char, rasterize(oc, res), t, oc, glyph.advance)
+    if field:
+        from .fields import outline_field
+        s.field = outline_field(oc.segments, field_res or res).numpy()
+    return s
