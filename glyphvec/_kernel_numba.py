@@ -16,16 +16,19 @@ import numpy as np
 from numba import njit, prange
 
 _TWO_PI_3 = 2.0 * math.pi / 3.0
+# Reassociation and fused multiply-add, but no "no-NaN/no-inf" assumptions: the code uses
+# inf as "no curve yet" and checks for NaN roots.
+_FM = {"contract", "reassoc", "arcp", "nsz", "afn"}
 
 
-@njit(cache=True, fastmath=False, inline="always")
+@njit(cache=True, fastmath=_FM, inline="always")
 def _d2_at(t, mx, my, Ax, Ay, Bx, By):
     ex = mx + t * (2.0 * Ax + t * Bx)
     ey = my + t * (2.0 * Ay + t * By)
     return ex * ex + ey * ey
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, fastmath=_FM, inline="always")
 def _polish(t, k3, k2, k1, k0):
     if not (t == t):
         t = 0.5
@@ -38,7 +41,7 @@ def _polish(t, k3, k2, k1, k0):
     return t
 
 
-@njit(cache=True)
+@njit(cache=True, fastmath=_FM)
 def closest_one(ax, ay, bx, by, cx, cy, px, py):
     """(squared distance, t) of the closest point of one curve to one point."""
     Ax, Ay = bx - ax, by - ay
@@ -89,7 +92,7 @@ def closest_one(ax, ay, bx, by, cx, cy, px, py):
     return best, bt
 
 
-@njit(cache=True, parallel=True)
+@njit(cache=True, parallel=True, fastmath=_FM)
 def solve_min(seg, strokes, valid, grid, out_idx, out_t):
     """seg (B, C, 3, 2) f8, strokes (B, C) f8, valid (B, C) bool, grid (P, 2) f8 →
     out_idx (B, P) i8, out_t (B, P) f8: winner by lifted distance max(d − s, 0)."""

@@ -1,0 +1,110 @@
+import io
+
+import numpy as np
+import pytest
+from fontTools.pens.areaPen import AreaPen
+
+from glyphvec.export import build_ufo, glyph_svg, orient, write_ufo
+from glyphvec.fonts import FontSource
+from glyphvec.outline import Outline
+from glyphvec.raster import rasterize
+from glyphvec.sample import sample_glyph
+
+
+def contour_areas(glyph_like) -> list[float]:
+    out = []
+    for c in glyph_like:
+        pen = AreaPen()
+        c.draw(pen)
+        out.append(pen.value)
+    return out
+
+
+@pytest.fixture()
+def glyphs(box_font, quad_font, cff_font):
+    out = []
+    for path, chars in ((box_font, "ABC"), (quad_font, "DO"), (cff_font, "O")):
+        src = FontSource(path)
+        for ch in chars:
+            out.append((src, src.glyph(ch)))
+    return out
+
+
+def test_orientation_by_geometry():
+    outer = np.array([[[0, 0], [5, 0], [10, 0]], [[10, 0], [10, 5], [10, 10]],
+                      [[10, 10], [5, 10], [0, 10]], [[0, 10], [0, 5], [0, 0]]], float)
+    inner = np.array([[[3, 3], [5, 3], [7, 3]], [[7, 3], [7, 5], [7, 7]],
+                      [[7, 7], [5, 7], [3, 7]], [[3, 7], [3, 5], [3, 3]]], float)
+    # both given counter-clockwise: the counter must come out clockwise
+    o = orient(Outline([outer[::-1, ::-1].copy(), inner]))
+    a = o.signed_areas()
+    assert a[0] > 0 and a[1] < 0
+
+
+def test_ufo_round_trip_compiles_and_renders(tmp_path, quad_font, box_font):
+    import ufoLib2
+    from ufo2ft import compileTTF
+    for path, chars in ((quad_font, "DO"), (box_font, "ABC")):
+        src = FontSource(path)
+        gl = [(ch, src.glyph(ch).outline, src.glyph(ch).advance) for ch in chars]
+        ufo = build_ufo(gl, src.info)
+        out = tmp_path / f"{path.stem}.ufo"
+        write_ufo(ufo, out)
+        back = ufoLib2.Font.open(out, validate=True)
+        assert back.info.unitsPerEm == src.info.units_per_em
+        for ch in chars:
+            g = next(g for g in back if g.unicodes == [ord(ch)])
+            assert g.width == src.glyph(ch).advance
+            # outer counter-clockwise, counters clockwise (AreaPen: positive = CCW)
+            areas = contour_areas(g.contours)
+            assert max(areas) > 0
+            assert sum(1 for a in areas if a < 0) == len(areas) - 1
+        ttf = compileTTF(back, removeOverlaps=False, reverseDirection=False,
+                         convertCubics=False)
+        ttf_path = tmp_path / f"{path.stem}-rt.ttf"
+        ttf.save(str(ttf_path))
+        rt = FontSource(ttf_path)
+        for ch in chars:
+            a = sample_glyph(src.glyph(ch)).raster.astype(int)
+            b = sample_glyph(rt.glyph(ch)).raster.astype(int)
+            assert np.abs(a - b).mean() < 0.5, ch
+
+
+def test_svg_renders_back_like_the_raster(glyphs):
+    import resvg_py
+    from fontTools.pens.freetypePen import FreeTypePen
+    from fontTools.pens.transformPen import TransformPen
+    from PIL import Image
+    for src, g in glyphs:
+        svg = glyph_svg(g.outline, src.info, g.advance)
+        info = src.info
+        w_units, h_units = g.advance, info.ascender - info.descender
+        W = 200
+        png = bytes(resvg_py.svg_to_bytes(svg_string=svg, width=W))
+        im = np.asarray(Image.open(io.BytesIO(png)).convert("RGBA"), dtype=float)
+        H = im.shape[0]
+        assert abs(H - W * h_units / w_units) <= 1
+        ink_svg = im[..., 3] / 255.0
+        pen = FreeTypePen(None)
+        sx, sy = W / w_units, H / h_units
+        g.outline.draw(TransformPen(pen, (sx, 0, 0, sy, 0, -info.descender * sy)))
+        ref = pen.array(width=W, height=H)
+        assert ink_svg.shape == ref.shape
+        assert np.abs(ink_svg - ref).mean() < 0.01, g.char
+        assert ink_svg.sum() > 0.05 * W * H
+
+
+def test_image_svg_in_pixel_coordinates():
+    o = Outline([np.array([[[10, 10], [20, 10], [30, 10]], [[30, 10], [30, 20], [30, 30]],
+                           [[30, 30], [20, 30], [10, 30]], [[10, 30], [10, 20], [10, 10]]],
+                          float)])
+    svg = glyph_svg(o, image_size=(40, 50))
+    assert 'viewBox="0 0 40 50"' in svg and "M10 10" in svg
+
+
+def test_raster_of_box_has_its_area(box_font):
+    s = sample_glyph(FontSource(box_font).glyph("A"))
+    # 600x700 box → 0.8*6/7 x 0.8 of the canvas
+    want = (0.8 * 600 / 700) * 0.8 * 128 * 128
+    assert s.raster.sum() / 255 == pytest.approx(want, rel=0.01)
+    assert rasterize(s.outline, 64).shape == (64, 64)

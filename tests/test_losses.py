@@ -1,0 +1,69 @@
+import math
+
+import torch
+
+from glyphvec import losses
+from glyphvec.fields import distance_field
+from glyphvec.frame import pixel_grid
+
+RES = 32
+
+
+def field_of(seg):
+    grid = torch.tensor(pixel_grid(RES), dtype=seg.dtype)
+    return distance_field(seg, grid)
+
+
+def test_surface_and_alignment_vanish_on_the_target_only():
+    seg = torch.tensor([[[[0.2, 0.3], [0.5, 0.9], [0.8, 0.35]]]], dtype=torch.float64)
+    d = field_of(seg)
+    # the smoothed delta has width, so identical shapes leave a small floor
+    same = losses.surface_loss(d, d, RES).item()
+    assert losses.alignment_loss(d, d, RES).item() < 1e-9
+    near = field_of(seg + torch.tensor([0.03, 0.0], dtype=torch.float64))
+    far = field_of(seg + torch.tensor([0.15, 0.0], dtype=torch.float64))
+    s_near = losses.surface_loss(near, d, RES).item()
+    s_far = losses.surface_loss(far, d, RES).item()
+    assert same < s_near < s_far
+    # a perpendicular line: normals disagree
+    vert = torch.tensor([[[[0.5, 0.1], [0.5, 0.5], [0.5, 0.9]]]], dtype=torch.float64)
+    horiz = torch.tensor([[[[0.1, 0.5], [0.5, 0.5], [0.9, 0.5]]]], dtype=torch.float64)
+    assert losses.alignment_loss(field_of(vert), field_of(horiz), RES).item() > 0.3
+
+
+def test_surface_loss_gradient_moves_curve_to_target():
+    target = torch.tensor([[[[0.2, 0.5], [0.5, 0.5], [0.8, 0.5]]]], dtype=torch.float64)
+    seg = (target + torch.tensor([0.0, 0.02], dtype=torch.float64)).requires_grad_()
+    dt = field_of(target)
+    loss = losses.surface_loss(field_of(seg), dt, RES).sum()
+    loss.backward()
+    assert (seg.grad[..., 1] > 0).all()  # gradient descent moves y down towards 0.5
+
+
+def test_template_weight_schedule():
+    assert losses.template_weight(0) == 10
+    assert losses.template_weight(1500) == 10
+    assert math.isclose(losses.template_weight(2000), 10 * math.exp(-1))
+
+
+def test_template_loss_masks_absent_curves():
+    p = torch.zeros(1, 3, 2, 2)
+    t = torch.ones(1, 3, 2, 2)
+    m = torch.tensor([[True, True, False]])
+    assert losses.template_loss(p, t, m).item() == 4.0
+
+
+def test_chamfer_zero_for_identical_and_positive_otherwise():
+    seg = torch.tensor([[[[0.2, 0.5], [0.5, 0.5], [0.8, 0.5]]]])
+    mask = torch.ones(1, 1, dtype=torch.bool)
+    pts = losses.sample_curves(seg, 64)
+    assert losses.chamfer_loss(seg, mask, pts).item() < 1e-10
+    assert losses.chamfer_loss(seg + 0.1, mask, pts).item() > 0.005
+
+
+def test_stroke_lift_thickens():
+    seg = torch.tensor([[[[0.2, 0.5], [0.5, 0.5], [0.8, 0.5]]]])
+    grid = torch.tensor([[0.5, 0.52]])
+    d0 = distance_field(seg, grid)
+    d1 = distance_field(seg, grid, strokes=torch.tensor([[0.01]]))
+    assert torch.allclose(d1, losses.stroke_lift(d0, 0.01))
