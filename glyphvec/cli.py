@@ -7,6 +7,7 @@ glyph; a traceback only with ``-vv``), 2 usage error (click's own).
 from __future__ import annotations
 
 import functools
+import json
 import string
 import sys
 from pathlib import Path
@@ -212,6 +213,88 @@ def templates_show(out, directory):
     ts = load_templates(directory)
     template_sheet(list(ts.values()), out)
     log(f"{out}: {len(ts)} templates")
+
+
+# -- dataset -----------------------------------------------------------------------------
+@main.group()
+def dataset():
+    """Fetch the training corpus and build datasets from fonts."""
+
+
+@dataset.command("fetch")
+@click.option("-o", "--output", "out", required=True, type=click.Path(path_type=Path),
+              help="Folder for the corpus (debian/ and pypi/ inside).")
+@click.option("--no-debian", is_flag=True, help="Skip the Debian packages.")
+@click.option("--no-pypi", is_flag=True, help="Skip the PyPI wheels.")
+@handle_errors
+def dataset_fetch(out, no_debian, no_pypi):
+    """Download the corpus listed in glyphvec/data/corpus/ (resumable)."""
+    from .corpus import fetch
+    s = fetch(out, debian=not no_debian, pypi=not no_pypi)
+    log(f"debian: {s['debian_ok']} ok, {len(s['debian_failed'])} failed; "
+        f"pypi: {s['pypi_ok']} ok, {len(s['pypi_failed'])} failed")
+    if s["debian_failed"] or s["pypi_failed"]:
+        fail(f"{out}: could not fetch {', '.join(s['debian_failed'] + s['pypi_failed'])}")
+
+
+@dataset.command("build")
+@click.argument("sources", nargs=-1, required=True, type=click.Path(path_type=Path))
+@click.option("-o", "--output", "out", required=True, type=click.Path(path_type=Path))
+@click.option("--letters", default=None, help="Characters (default A-Z).")
+@click.option("--res", default=128, show_default=True, help="Raster size.")
+@click.option("--field-res", default=64, show_default=True, help="Target field (loss) grid.")
+@click.option("--jobs", default=1, show_default=True, help="Worker processes.")
+@click.option("--limit", default=None, type=int, help="Take only the first N faces.")
+@handle_errors
+def dataset_build(sources, out, letters, res, field_res, jobs, limit):
+    """Build a memory-mapped dataset (resumable: run again to finish)."""
+    from .dataset import build
+    check_out_dir(out)
+    s = build(sources, out, parse_letters(letters), res, field_res, jobs, limit,
+              progress=not Ctx.quiet)
+    log(json.dumps(s, indent=1))
+
+
+# -- train -------------------------------------------------------------------------------
+@main.command()
+@click.option("--data", required=True, type=click.Path(path_type=Path))
+@click.option("--out", required=True, type=click.Path(path_type=Path))
+@click.option("--steps", default=20000, show_default=True)
+@click.option("--batch", default=32, show_default=True, help="Per process.")
+@click.option("--lr", default=1e-4, show_default=True)
+@click.option("--loss", "loss", type=click.Choice(["df", "chamfer"]), default="df",
+              show_default=True, help="Distance-field losses, or the Chamfer baseline.")
+@click.option("--no-surface", is_flag=True, help="Ablation: drop the surface term.")
+@click.option("--no-alignment", is_flag=True, help="Ablation: drop the alignment term.")
+@click.option("--templates", type=click.Choice(["letter", "simple"]), default="letter",
+              show_default=True)
+@click.option("--ckpt-every", default=500, show_default=True)
+@click.option("--val-every", default=1000, show_default=True)
+@click.option("--val-samples", default=512, show_default=True)
+@click.option("--width", default=None, help="Stage widths, e.g. 32,64,128,192.")
+@click.option("--seed", default=0, show_default=True)
+@click.option("--device", default="auto", show_default=True, help="auto, cpu, cuda, cuda:N")
+@click.option("--threads", default=0, help="torch threads (0: default).")
+@click.option("--resume", is_flag=True, help="Continue the run in --out.")
+@handle_errors
+def train(data, out, steps, batch, lr, loss, no_surface, no_alignment, templates, ckpt_every,
+          val_every, val_samples, width, seed, device, threads, resume):
+    """Train the predictor (also under torchrun --nproc_per_node=N)."""
+    from .model import ModelConfig
+    from .train import TrainConfig, train as run_train
+    mc = ModelConfig(templates=templates)
+    if width:
+        mc.widths = tuple(int(w) for w in width.split(","))
+        mc.blocks = (1,) * len(mc.widths)
+    cfg = TrainConfig(str(data), str(out), steps, batch, lr, loss, not no_surface,
+                      not no_alignment, ckpt_every=ckpt_every, val_every=val_every,
+                      val_samples=val_samples, seed=seed, device=device, threads=threads,
+                      model=mc)
+    if resume and (out / "config.json").exists():
+        saved = json.loads((out / "config.json").read_text())
+        cfg.model = ModelConfig.from_json(json.dumps(saved["model"]))
+    r = run_train(cfg, resume=resume, progress=not Ctx.quiet)
+    log(f"trained to step {r['step']} in {r['wall_s']:.0f} s")
 
 
 if __name__ == "__main__":  # pragma: no cover

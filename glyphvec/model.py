@@ -1,0 +1,176 @@
+"""The predictor: image + letter → control points and stroke widths (paper §4.4).
+
+A small ResNet over the 128² raster with the letter as broadcast one-hot input channels
+(the paper's conditioning), global pooling, a 256-unit hidden layer, and two sigmoid
+heads: control points (rescaled to the canvas) and per-curve stroke widths.
+
+The point head predicts an offset in logit space from the letter's template:
+``points = sigmoid(logit(template_ℓ) + Δ(x))`` with the last layer zero-initialised, so an
+untrained network already outputs the template; the decaying template loss of the paper
+keeps it there early on.  Templates, topology and config live in the module (buffers and
+config), so a weights file is self-contained.
+"""
+from __future__ import annotations
+
+import json
+import string
+from dataclasses import asdict, dataclass, field
+
+import numpy as np
+import torch
+import torch.nn as nn
+import torch.nn.functional as F
+
+from .curves import segments_from_points
+from .frame import PLACEMENT
+
+
+@dataclass
+class ModelConfig:
+    res: int = 128  # input raster size
+    alphabet: str = string.ascii_uppercase  # one template (and one-hot channel) per character
+    stem: int = 24  # channels of the stride-2 stem convolution
+    widths: tuple = (32, 64, 128, 192)  # channels of the residual stages (each stride 2)
+    blocks: tuple = (1, 1, 1, 1)  # residual blocks per stage
+    hidden: int = 256  # the paper's fully connected layer
+    max_curves: int = 23  # 15 + 4 + 4: the largest template (B)
+    max_stroke: float = 0.02  # stroke width range in canvas units (0.02 = 2.56 px at 128²)
+    templates: str = "letter"  # "letter" or "simple"
+    placement: dict = field(default_factory=lambda: dict(PLACEMENT))
+
+    def to_json(self) -> str:
+        d = asdict(self)
+        d["widths"], d["blocks"] = list(self.widths), list(self.blocks)
+        return json.dumps(d, sort_keys=True)
+
+    @classmethod
+    def from_json(cls, s: str) -> "ModelConfig":
+        d = json.loads(s)
+        d["widths"], d["blocks"] = tuple(d["widths"]), tuple(d["blocks"])
+        return cls(**d)
+
+
+class Block(nn.Module):
+    def __init__(self, cin: int, cout: int, stride: int):
+        super().__init__()
+        self.c1 = nn.Conv2d(cin, cout, 3, stride, 1, bias=False)
+        self.b1 = nn.BatchNorm2d(cout)
+        self.c2 = nn.Conv2d(cout, cout, 3, 1, 1, bias=False)
+        self.b2 = nn.BatchNorm2d(cout)
+        self.skip = None
+        if stride != 1 or cin != cout:
+            self.skip = nn.Sequential(nn.Conv2d(cin, cout, 1, stride, bias=False),
+                                      nn.BatchNorm2d(cout))
+
+    def forward(self, x):
+        y = F.relu(self.b1(self.c1(x)))
+        y = self.b2(self.c2(y))
+        return F.relu(y + (x if self.skip is None else self.skip(x)))
+
+
+def template_tensors(alphabet: str, kind: str, c_max: int, directory=None):
+    """Per character: template points (L, C, 2, 2), next index (L, C), mask (L, C)."""
+    from .templates import letter_templates, load_templates, simple_for
+    letters = letter_templates(directory)
+    allt = load_templates(directory)
+    P = np.full((len(alphabet), c_max, 2, 2), 0.5, np.float32)
+    N = np.zeros((len(alphabet), c_max), np.int64)
+    M = np.zeros((len(alphabet), c_max), bool)
+    for i, ch in enumerate(alphabet):
+        if ch not in letters:
+            raise ValueError(f"no template for {ch!r}: make one with glyphvec templates fit")
+        t = letters[ch]
+        if kind == "simple":
+            t = simple_for(t, allt)
+        n = t.topology.n_curves
+        if n > c_max:
+            raise ValueError(f"template {t.name} has {n} curves, more than max_curves={c_max}")
+        P[i, :n] = t.curves.points
+        nxt, mask = t.topology.padded(c_max)
+        N[i], M[i] = nxt, mask
+    return torch.tensor(P), torch.tensor(N), torch.tensor(M)
+
+
+class GlyphNet(nn.Module):
+    def __init__(self, cfg: ModelConfig, template_dir=None):
+        super().__init__()
+        self.cfg = cfg
+        L = len(cfg.alphabet)
+        layers = [nn.Conv2d(1 + L, cfg.stem, 3, 2, 1, bias=False), nn.BatchNorm2d(cfg.stem),
+                  nn.ReLU()]
+        cin = cfg.stem
+        for w, nb in zip(cfg.widths, cfg.blocks):
+            for b in range(nb):
+                layers.append(Block(cin, w, 2 if b == 0 else 1))
+                cin = w
+        self.encoder = nn.Sequential(*layers)
+        self.fc = nn.Linear(cin, cfg.hidden)
+        self.head_points = nn.Linear(cfg.hidden, cfg.max_curves * 4)
+        self.head_strokes = nn.Linear(cfg.hidden, cfg.max_curves)
+        nn.init.zeros_(self.head_points.weight)
+        nn.init.zeros_(self.head_points.bias)
+        nn.init.zeros_(self.head_strokes.weight)
+        nn.init.constant_(self.head_strokes.bias, -4.0)  # thin strokes at the start
+        P, N, M = template_tensors(cfg.alphabet, cfg.templates, cfg.max_curves, template_dir)
+        self.register_buffer("tpl_points", P)
+        self.register_buffer("tpl_next", N)
+        self.register_buffer("tpl_mask", M)
+
+    def forward(self, image, letter):
+        """``image`` (B, 1, R, R) ink in [0, 1]; ``letter`` (B,) index into the alphabet.
+
+        Returns a dict: ``points`` (B, C, 2, 2), ``strokes`` (B, C), ``segments``
+        (B, C, 3, 2), ``mask`` (B, C), ``template`` (B, C, 2, 2).
+        """
+        B, _, H, W = image.shape
+        onehot = F.one_hot(letter.long(), len(self.cfg.alphabet)).to(image.dtype)
+        x = torch.cat([image, onehot[:, :, None, None].expand(-1, -1, H, W)], 1)
+        h = self.encoder(x).mean((2, 3))
+        h = F.relu(self.fc(h))
+        tpl = self.tpl_points[letter]
+        base = torch.logit(tpl.clamp(1e-3, 1 - 1e-3))
+        delta = self.head_points(h).view(B, self.cfg.max_curves, 2, 2)
+        points = torch.sigmoid(base + delta)
+        strokes = torch.sigmoid(self.head_strokes(h)) * self.cfg.max_stroke
+        nxt = self.tpl_next[letter]
+        mask = self.tpl_mask[letter]
+        return {"points": points, "strokes": strokes, "mask": mask, "template": tpl,
+                "segments": segments_from_points(points, nxt), "next": nxt}
+
+
+def n_params(model: nn.Module) -> int:
+    return sum(p.numel() for p in model.parameters())
+
+
+def save_weights(model: GlyphNet, path, extra: dict | None = None) -> None:
+    """Weights in safetensors, config (and anything in ``extra``) as JSON metadata."""
+    from safetensors.torch import save
+    from .io import atomic_write_bytes
+    m = model.module if hasattr(model, "module") else model
+    meta = {"format": "glyphvec-model/1", "config": m.cfg.to_json()}
+    for k, v in (extra or {}).items():
+        meta[k] = v if isinstance(v, str) else json.dumps(v)
+    state = {k: v.detach().cpu().contiguous() for k, v in m.state_dict().items()}
+    atomic_write_bytes(path, save(state, metadata=meta))
+
+
+def load_weights(path, device="cpu") -> GlyphNet:
+    """Load a model from safetensors (never executes code from the file)."""
+    from safetensors import safe_open
+    from safetensors.torch import load_file
+    from .errors import GlyphvecError
+    try:
+        with safe_open(str(path), framework="pt") as f:
+            meta = f.metadata() or {}
+        state = load_file(str(path), device="cpu")
+    except Exception as e:
+        raise GlyphvecError(f"not a glyphvec model file ({str(e)[:120]})", path) from None
+    if meta.get("format") != "glyphvec-model/1" or "config" not in meta:
+        raise GlyphvecError("not a glyphvec model file (no glyphvec metadata)", path)
+    cfg = ModelConfig.from_json(meta["config"])
+    if cfg.placement != PLACEMENT:
+        raise GlyphvecError(f"model was trained with placement {cfg.placement}, this "
+                            f"glyphvec uses {PLACEMENT}", path)
+    model = GlyphNet(cfg)
+    model.load_state_dict(state)  # the file's templates (buffers) win over templates/
+    return model.to(device).eval()
