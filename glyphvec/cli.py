@@ -297,5 +297,93 @@ def train(data, out, steps, batch, lr, loss, no_surface, no_alignment, templates
     log(f"trained to step {r['step']} in {r['wall_s']:.0f} s")
 
 
+# -- vectorize ---------------------------------------------------------------------------
+@main.command()
+@click.argument("inputs", nargs=-1, required=True, type=click.Path(path_type=Path))
+@click.option("-o", "--output", "out", required=True, type=click.Path(path_type=Path))
+@click.option("--letters", default=None, help="Characters (default: all the model has).")
+@click.option("--letter", default=None, help="The letter of an image input.")
+@click.option("--model", "model", default=None, type=click.Path(path_type=Path),
+              help="A model file (default: the shipped one).")
+@click.option("--device", default="auto", show_default=True)
+@click.option("--font-number", default=0, show_default=True)
+@click.option("--location", default=None, help="Variable font instance, e.g. wght=700.")
+@click.option("--invert/--no-invert", default=None, help="Image polarity (default: detect).")
+@click.option("--force", is_flag=True, help="Overwrite existing outputs.")
+@handle_errors
+def vectorize(inputs, out, letters, letter, model, device, font_number, location, invert,
+              force):
+    """Vectorise fonts, folders of fonts, or glyph images."""
+    from .errors import GlyphvecError
+    from .fonts import parse_location
+    from .predict import Predictor
+    from .vectorize import classify_inputs, vectorize_font, vectorize_image
+    check_out_dir(out)
+    items = classify_inputs(inputs)
+    if not items:
+        fail(f"{', '.join(map(str, inputs))}: no fonts or images found")
+    pred = Predictor(model, device)
+    chars = parse_letters(letters) if letters else pred.alphabet
+    loc = parse_location(location)
+    n_ok, n_glyphs, failures = 0, 0, []
+    for kind, path in items:
+        try:
+            if kind == "font":
+                r = vectorize_font(pred, path, out, chars, force, font_number, loc)
+            else:
+                r = vectorize_image(pred, path, out, letter, force, invert)
+            n_ok += 1
+            n_glyphs += r["glyphs"]
+            for msg in r["failed"]:
+                click.echo(f"glyphvec: warning: {msg}", err=True)
+            log(f"{path}: {r['glyphs']} glyphs")
+        except GlyphvecError as e:
+            failures.append(str(e))
+            click.echo(f"glyphvec: error: {e}", err=True)
+    log(f"vectorised {n_glyphs} glyphs from {n_ok} of {len(items)} inputs"
+        + (f"; {len(failures)} failed" if failures else ""))
+    if failures:
+        sys.exit(1)
+
+
+# -- eval --------------------------------------------------------------------------------
+@main.command("eval")
+@click.argument("fonts", nargs=-1, type=click.Path(path_type=Path))
+@click.option("--model", "model", default=None, type=click.Path(path_type=Path))
+@click.option("--against", default=None, type=click.Path(path_type=Path),
+              help="Score this UFO's glyphs instead of the model's predictions.")
+@click.option("--letters", default=None)
+@click.option("--split", type=click.Choice(["val", "train"]), default=None,
+              help="Score the faces of a dataset split (with --data).")
+@click.option("--data", default=None, type=click.Path(path_type=Path))
+@click.option("--class", "cls", default=None, help="With --split: only faces of this class.")
+@click.option("--limit", default=None, type=int, help="At most N fonts.")
+@click.option("--json", "json_out", default=None, type=click.Path(path_type=Path))
+@click.option("--device", default="auto", show_default=True)
+@handle_errors
+def eval_cmd(fonts, model, against, letters, split, data, cls, limit, json_out, device):
+    """Score vectorisation against the fonts' own outlines (DESIGN.md §3)."""
+    from .evaluate import evaluate, print_table
+    items = [(Path(f), 0, {}, "") for f in fonts]
+    if split:
+        if not data:
+            raise click.UsageError("--split needs --data")
+        faces = json.loads((Path(data) / "faces.json").read_text())["faces"]
+        items += [(Path(f["file"]), f["face_index"], f["location"], f["cls"]) for f in faces
+                  if f["split"] == split and (cls is None or f["cls"] == cls)]
+    if not items:
+        raise click.UsageError("give fonts, or --split with --data")
+    if limit:
+        items = items[:limit]
+    res = evaluate(items, model, against, parse_letters(letters) if letters else None, device,
+                   log=log)
+    print_table(res)
+    if json_out:
+        from .io import atomic_write_text
+        atomic_write_text(json_out, json.dumps(res, indent=1))
+    if res["failed"] and not res["fonts"]:
+        sys.exit(1)
+
+
 if __name__ == "__main__":  # pragma: no cover
     main()

@@ -20,7 +20,7 @@ import os
 import signal
 import sys
 import time
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
@@ -316,8 +316,10 @@ def train(cfg: TrainConfig, resume: bool = False, progress: bool = True) -> dict
     if len(data) == 0:
         raise ValueError(f"{cfg.data}: no training glyphs")
     if data.alphabet != cfg.model.alphabet:
-        raise ValueError(f"{cfg.data}: dataset alphabet {data.alphabet!r} differs from the "
-                         f"model's {cfg.model.alphabet!r}")
+        if resume:
+            raise ValueError(f"{cfg.data}: dataset alphabet {data.alphabet!r} differs from "
+                             f"the run's {cfg.model.alphabet!r}")
+        cfg.model = replace(cfg.model, alphabet=data.alphabet)  # the model follows the data
     res = int(data.meta["field_res"])
     grid = torch.tensor(pixel_grid(res), device=device)
     model = GlyphNet(cfg.model).to(device)

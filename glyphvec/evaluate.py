@@ -1,0 +1,104 @@
+"""``glyphvec eval``: the DESIGN.md §3 metric over fonts, per glyph, per font, mean."""
+from __future__ import annotations
+
+import time
+from pathlib import Path
+
+import numpy as np
+
+from .errors import GlyphvecError
+from .fonts import FontSource
+from .metrics import score
+from .sample import sample_glyph
+
+
+def _ufo_outlines(path: Path) -> dict[str, object]:
+    """Outlines of a UFO's glyphs by character, in font units, as quadratic Outlines."""
+    import ufoLib2
+    from fontTools.pens.cu2quPen import Cu2QuPen
+    from .outline import QuadSegmentPen
+    font = ufoLib2.Font.open(path, validate=True)
+    out = {}
+    for g in font:
+        for u in g.unicodes:
+            pen = QuadSegmentPen()
+            g.draw(Cu2QuPen(pen, max_err=font.info.unitsPerEm / 1000 if font.info.unitsPerEm
+                            else 1.0, all_quadratic=True))
+            out[chr(u)] = pen.outline()
+    return out
+
+
+def evaluate(items, model=None, against=None, letters=None, device="auto", log=print) -> dict:
+    """``items``: (path, face index, location, class).  Returns per-glyph/font/mean scores."""
+    pred = None
+    ufo = _ufo_outlines(Path(against)) if against else None
+    if ufo is None:
+        from .predict import Predictor
+        pred = Predictor(model, device)
+    alphabet = letters or (pred.alphabet if pred else "ABCDEFGHIJKLMNOPQRSTUVWXYZ")
+    fonts, failed, per_letter = [], [], {}
+    t_pred = 0.0
+    n_pred = 0
+    for path, fi, loc, cls in items:
+        try:
+            src = FontSource(path, fi, loc or None)
+        except GlyphvecError as e:
+            failed.append(str(e))
+            log(f"glyphvec: error: {e}")
+            continue
+        samples = []
+        for ch in alphabet:
+            if src.has(ch) and (pred is None or pred.has(ch)):
+                try:
+                    samples.append(sample_glyph(src.glyph(ch)))
+                except GlyphvecError as e:
+                    failed.append(str(e))
+        if not samples:
+            continue
+        if pred is not None:
+            t0 = time.perf_counter()
+            curves = pred.curves([s.raster for s in samples], [s.char for s in samples],
+                                 [s.transform for s in samples])
+            t_pred += time.perf_counter() - t0
+            n_pred += len(samples)
+            outs = [cs.outline("canvas") for cs in curves]
+        else:
+            outs = []
+            keep = []
+            for s in samples:
+                if s.char in ufo:
+                    outs.append(ufo[s.char].transformed(s.transform))
+                    keep.append(s)
+            samples = keep
+        glyphs = {}
+        for s, o in zip(samples, outs):
+            sc = score(s.outline, o)
+            glyphs[s.char] = sc
+            per_letter.setdefault(s.char, []).append(sc)
+        fonts.append({"file": str(path), "face": fi, "location": loc, "class": cls,
+                      "family": src.info.family, "style": src.info.style, "glyphs": glyphs,
+                      "chamfer_px": float(np.mean([g["chamfer_px"] for g in glyphs.values()])),
+                      "iou": float(np.mean([g["iou"] for g in glyphs.values()]))})
+        log(f"{path}: Chamfer {fonts[-1]['chamfer_px']:.3f} px, IoU {fonts[-1]['iou']:.4f}")
+    allg = [g for f in fonts for g in f["glyphs"].values()]
+    return {
+        "fonts": fonts, "failed": failed,
+        "mean": {"chamfer_px": float(np.mean([g["chamfer_px"] for g in allg])) if allg else None,
+                 "iou": float(np.mean([g["iou"] for g in allg])) if allg else None,
+                 "glyphs": len(allg), "fonts": len(fonts)},
+        "per_letter": {ch: {"chamfer_px": float(np.mean([g["chamfer_px"] for g in v])),
+                            "iou": float(np.mean([g["iou"] for g in v])), "n": len(v)}
+                       for ch, v in sorted(per_letter.items())},
+        "ms_per_glyph": (1000 * t_pred / n_pred) if n_pred else None,
+    }
+
+
+def print_table(res: dict) -> None:
+    print(f"{'font':50s} {'Chamfer px':>10s} {'IoU':>7s}")
+    for f in res["fonts"]:
+        name = f"{f['family']} {f['style']}"[:50]
+        print(f"{name:50s} {f['chamfer_px']:10.3f} {f['iou']:7.4f}")
+    m = res["mean"]
+    if m["glyphs"]:
+        print(f"{'mean over ' + str(m['glyphs']) + ' glyphs':50s} {m['chamfer_px']:10.3f} "
+              f"{m['iou']:7.4f}")

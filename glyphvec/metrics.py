@@ -1,0 +1,47 @@
+"""The metric of DESIGN.md §3 (what ``glyphvec eval`` reports).
+
+Per glyph, on the canvas (bbox longest side 0.8 × 128 px, centred, placed by the *true*
+outline): sample the true outline (overlaps removed) and the predicted contours evenly by
+arc length (``N_SAMPLES`` points each); error = mean distance from truth samples to the
+predicted curves + mean distance from predicted samples to the true outline, in pixels
+(the sum of the two directional means).  Distances to curves are exact (the analytic
+kernel), not to sampled points.  Also IoU of the nonzero-filled 128² renders (pixels with
+coverage ≥ 0.5).
+"""
+from __future__ import annotations
+
+import numpy as np
+import torch
+
+from .fields import distance_field
+from .outline import Outline, sample_segments
+from .raster import coverage
+
+N_SAMPLES = 2000
+RES = 128
+
+
+def _dist_to(segments: np.ndarray, pts: np.ndarray) -> np.ndarray:
+    seg = torch.tensor(np.asarray(segments, dtype=np.float64))[None]
+    return distance_field(seg, torch.tensor(pts, dtype=torch.float64))[0].numpy()
+
+
+def chamfer_px(truth: Outline, pred: Outline, n: int = N_SAMPLES, res: int = RES) -> float:
+    """Symmetric mean distance in pixels; both outlines in canvas units."""
+    ts, ps = truth.segments, pred.segments
+    if len(ps) == 0:
+        return float("inf")
+    a = sample_segments(ts, n)
+    b = sample_segments(ps, n)
+    return float((_dist_to(ps, a).mean() + _dist_to(ts, b).mean()) * res)
+
+
+def iou(truth: Outline, pred: Outline, res: int = RES) -> float:
+    t = coverage(truth, res) >= 0.5
+    p = coverage(pred, res) >= 0.5
+    union = np.count_nonzero(t | p)
+    return float(np.count_nonzero(t & p) / union) if union else 1.0
+
+
+def score(truth: Outline, pred: Outline) -> dict:
+    return {"chamfer_px": chamfer_px(truth, pred), "iou": iou(truth, pred)}

@@ -1,0 +1,68 @@
+"""Inference: rasters + letters → CurveSets, with the shipped default model or ``--model``."""
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from .curves import CurveSet, Topology
+
+DEFAULT_MODEL = Path(__file__).resolve().parent / "weights" / "default.safetensors"
+
+
+def loop_sizes_from_next(nxt: np.ndarray, mask: np.ndarray) -> tuple[int, ...]:
+    sizes, start = [], 0
+    for i in range(int(mask.sum())):
+        if nxt[i] <= i:  # the curve closing its loop points back to the loop's start
+            sizes.append(i - start + 1)
+            start = i + 1
+    return tuple(sizes)
+
+
+class Predictor:
+    def __init__(self, model_path=None, device: str = "auto", batch: int = 64):
+        import torch
+        from .errors import GlyphvecError
+        from .model import load_weights
+        from .train import pick_device
+        path = Path(model_path) if model_path else DEFAULT_MODEL
+        if not path.exists():
+            raise GlyphvecError("model file not found" + (
+                "; this glyphvec has no default model yet: train one with glyphvec train "
+                "and pass --model RUN/model.safetensors" if model_path is None else ""), path)
+        self.device = pick_device(device)
+        self.model = load_weights(path, self.device)
+        self.path = path
+        self.batch = batch
+        self.alphabet = self.model.cfg.alphabet
+        self.torch = torch
+        nxt = self.model.tpl_next.cpu().numpy()
+        mask = self.model.tpl_mask.cpu().numpy()
+        self.topologies = {ch: Topology(loop_sizes_from_next(nxt[i], mask[i]))
+                           for i, ch in enumerate(self.alphabet)}
+
+    def has(self, ch: str) -> bool:
+        return ch in self.alphabet
+
+    def predict(self, rasters: list[np.ndarray], letters: list[str]) -> list[dict]:
+        """``rasters``: (R, R) uint8 ink or float [0, 1]; returns points/strokes per glyph."""
+        torch = self.torch
+        out = []
+        for lo in range(0, len(rasters), self.batch):
+            r = np.stack([np.asarray(x, dtype=np.float32) / (255.0 if np.asarray(x).dtype ==
+                                                             np.uint8 else 1.0)
+                          for x in rasters[lo: lo + self.batch]])
+            li = torch.tensor([self.alphabet.index(c) for c in letters[lo: lo + self.batch]])
+            with torch.no_grad():
+                o = self.model(torch.from_numpy(r)[:, None].to(self.device), li.to(self.device))
+            pts = o["points"].cpu().numpy().astype(np.float64)
+            st = o["strokes"].cpu().numpy().astype(np.float64)
+            for j, ch in enumerate(letters[lo: lo + self.batch]):
+                n = self.topologies[ch].n_curves
+                out.append({"points": pts[j, :n], "strokes": st[j, :n]})
+        return out
+
+    def curves(self, rasters, letters, transforms) -> list[CurveSet]:
+        res = self.predict(rasters, letters)
+        return [CurveSet(r["points"], self.topologies[ch], r["strokes"], t, ch, ch)
+                for r, ch, t in zip(res, letters, transforms)]

@@ -1,0 +1,105 @@
+"""``glyphvec vectorize``: fonts and images in, SVG/UFO/JSON/preview out.
+
+For a font ``X.ttf``: ``OUT/X.ufo``, ``OUT/X/svg/<L>.svg``, ``OUT/X/curves.json`` and
+``OUT/X/preview.png``.  For an image ``A.png``: ``OUT/A.svg`` and ``OUT/A.json`` in the
+image's own pixel coordinates.  Every file is written under a temporary name and renamed.
+"""
+from __future__ import annotations
+
+from pathlib import Path
+
+from .errors import GlyphvecError
+from .export import build_ufo, glyph_svg, write_json, write_svg, write_ufo
+from .fonts import FONT_SUFFIXES, FontSource
+from .images import IMAGE_SUFFIXES, load_image
+from .sample import sample_glyph
+
+
+def char_file(ch: str) -> str:
+    return ch if ch.isascii() and ch.isalnum() else f"U+{ord(ch):04X}"
+
+
+def vectorize_font(pred, path: Path, out: Path, letters: str, force: bool,
+                   font_number: int = 0, location=None, log=print) -> dict:
+    """Vectorise one font; returns {"glyphs": n, "failed": [messages]}."""
+    src = FontSource(path, font_number, location)
+    stem = path.stem if not font_number else f"{path.stem}-{font_number}"
+    ufo_path, folder = out / f"{stem}.ufo", out / stem
+    if not force and (ufo_path.exists() or folder.exists()):
+        raise GlyphvecError(f"output {ufo_path} or {folder}/ exists (use --force to overwrite)",
+                            path)
+    samples, failed = [], []
+    for ch in letters:
+        if not pred.has(ch):
+            continue
+        if not src.has(ch):
+            failed.append(str(GlyphvecError("character is not in the font's cmap", path, ch)))
+            continue
+        try:
+            samples.append(sample_glyph(src.glyph(ch)))
+        except GlyphvecError as e:
+            failed.append(str(e))
+    if not samples:
+        raise GlyphvecError("no glyph of the requested letters could be vectorised", path)
+    curves = pred.curves([s.raster for s in samples], [s.char for s in samples],
+                         [s.transform for s in samples])
+    info = src.info
+    glyphs = [(s.char, cs.outline("source"), s.advance) for s, cs in zip(samples, curves)]
+    write_ufo(build_ufo(glyphs, info), ufo_path, overwrite=force)
+    for (ch, outline, adv) in glyphs:
+        write_svg(folder / "svg" / f"{char_file(ch)}.svg", glyph_svg(outline, info, adv))
+    doc = {"format": "glyphvec-curves/1", "font": str(path), "family": info.family,
+           "style": info.style, "units_per_em": info.units_per_em, "model": str(pred.path),
+           "glyphs": [dict(cs.to_json(), advance=s.advance) for s, cs in zip(samples, curves)]}
+    write_json(folder / "curves.json", doc)
+    from .preview import tile_sheet
+    tile_sheet(curves, folder / "preview.png", tile=160, cols=min(8, len(curves)),
+               labels=[s.char for s in samples], rasters=[s.raster for s in samples])
+    return {"glyphs": len(samples), "failed": failed}
+
+
+def letter_for_image(path: Path, letter: str | None) -> str:
+    if letter:
+        return letter
+    if len(path.stem) == 1:
+        return path.stem
+    raise GlyphvecError("cannot tell which letter this is: pass --letter, or name the file "
+                        "after it (A.png)", path)
+
+
+def vectorize_image(pred, path: Path, out: Path, letter: str | None, force: bool,
+                    invert=None) -> dict:
+    ch = letter_for_image(path, letter)
+    if not pred.has(ch):
+        raise GlyphvecError(f"the model has no template for {ch!r}", path)
+    svg_path, json_path = out / f"{path.stem}.svg", out / f"{path.stem}.json"
+    if not force and (svg_path.exists() or json_path.exists()):
+        raise GlyphvecError(f"output {svg_path} exists (use --force to overwrite)", path)
+    s = load_image(path, invert=invert)
+    cs = pred.curves([s.ink], [ch], [s.transform])[0]
+    outline = cs.outline("source")  # image pixels, y down
+    write_svg(svg_path, glyph_svg(outline, image_size=s.size))
+    d = cs.to_json()
+    d["pixels"] = d.pop("source")
+    write_json(json_path, {"format": "glyphvec-curves/1", "image": str(path),
+                           "size": list(s.size), "inverted": s.inverted,
+                           "model": str(pred.path), "glyphs": [d]})
+    return {"glyphs": 1, "failed": []}
+
+
+def classify_inputs(paths) -> list[tuple[str, Path]]:
+    """('font' | 'image', path) for every input; folders contribute their fonts and images."""
+    out = []
+    for p in paths:
+        p = Path(p)
+        if p.is_dir():
+            for q in sorted(p.rglob("*")):
+                if q.suffix.lower() in FONT_SUFFIXES:
+                    out.append(("font", q))
+                elif q.suffix.lower() in IMAGE_SUFFIXES:
+                    out.append(("image", q))
+        elif p.suffix.lower() in IMAGE_SUFFIXES:
+            out.append(("image", p))
+        else:
+            out.append(("font", p))
+    return out

@@ -1,0 +1,181 @@
+"""Dataset build, training, exact resume, DDP (2 CPU processes), vectorize and eval on
+tiny fonts built in the tests."""
+import json
+import os
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+from click.testing import CliRunner
+from safetensors.torch import load_file
+
+from glyphvec.cli import main
+
+LETTERS = "ABCDO"
+
+
+def run(*args):
+    return CliRunner().invoke(main, [str(a) for a in args], catch_exceptions=False)
+
+
+@pytest.fixture(scope="module")
+def tiny_data(tmp_path_factory, box_font, quad_font, cff_font, variable_font):
+    d = tmp_path_factory.mktemp("data") / "ds"
+    src = tmp_path_factory.mktemp("src")
+    for f in (box_font, quad_font, cff_font, variable_font):
+        (src / f.name).write_bytes(f.read_bytes())
+    r = run("-q", "dataset", "build", src, "-o", d, "--letters", LETTERS, "--field-res", "32")
+    assert r.exit_code == 0, r.output
+    return d
+
+
+def test_dataset_contents(tiny_data, tmp_path, box_font):
+    from glyphvec.dataset import GlyphData
+    idx = json.loads((tiny_data / "index.json").read_text())
+    s = idx["summary"]
+    # Box: A B C, Quad: D O, CFF: A O, Var: A (default instance only: the test font has
+    # no named instances); what a face lacks is reported with its reason
+    assert s["glyphs_total"] == 8
+    assert s["skipped"].get("not in cmap", 0) == 20 - 8
+    n = len(GlyphData(tiny_data, "train")) + len(GlyphData(tiny_data, "val"))
+    assert n == s["glyphs_train"] + s["glyphs_val"] == 8
+    item = GlyphData(tiny_data, "train" if s["glyphs_train"] else "val").get(0)
+    assert item["raster"].shape == (128, 128) and item["field"].shape == (32, 32)
+    assert item["field"].dtype == np.float16 and float(item["field"].min()) < 0.02
+    # building again resumes: nothing to do, same summary
+    r = run("-q", "dataset", "build", tmp_path, "-o", tiny_data, "--letters", LETTERS,
+            "--field-res", "32")
+    assert r.exit_code == 0
+    assert json.loads((tiny_data / "index.json").read_text())["summary"] == s
+
+
+def test_duplicate_faces_kept_once(tmp_path, box_font):
+    src = tmp_path / "src"
+    src.mkdir()
+    (src / "a.ttf").write_bytes(box_font.read_bytes())
+    (src / "b.ttf").write_bytes(box_font.read_bytes())  # the same family shipped twice
+    r = run("-q", "dataset", "build", src, "-o", tmp_path / "d", "--letters", "ABC",
+            "--field-res", "16")
+    assert r.exit_code == 0, r.output
+    s = json.loads((tmp_path / "d" / "index.json").read_text())["summary"]
+    assert s["duplicate_faces"] == 1 and s["glyphs_train"] + s["glyphs_val"] == 3
+
+
+def test_split_is_by_family():
+    from glyphvec.dataset import split_of
+    assert split_of("Noto Sans") == split_of("noto sans ")
+    sides = {split_of(f"Family {i}") for i in range(200)}
+    assert sides == {"train", "val"}
+
+
+def _train(data, out, steps, *extra):
+    return run("-q", "train", "--data", data, "--out", out, "--steps", steps, "--batch", 4,
+               "--ckpt-every", 2, "--val-every", 2, "--val-samples", 4, "--width", "8,16",
+               *extra)
+
+
+def test_train_and_resume_exactly(tiny_data, tmp_path):
+    a, b = tmp_path / "a", tmp_path / "b"
+    assert _train(tiny_data, a, 6).exit_code == 0
+    assert _train(tiny_data, b, 3).exit_code == 0
+    r = _train(tiny_data, b, 6, "--resume")
+    assert r.exit_code == 0, r.output
+    wa, wb = load_file(a / "model.safetensors"), load_file(b / "model.safetensors")
+    assert wa.keys() == wb.keys()
+    for k in wa:
+        assert np.array_equal(wa[k].numpy(), wb[k].numpy()), k
+    log = (a / "log.csv").read_text().splitlines()
+    assert log[0].startswith("step,") and (a / "loss.png").exists()
+    # a second run into the same folder without --resume is refused
+    assert _train(tiny_data, a, 6).exit_code == 1
+
+
+def test_damaged_checkpoint_refused(tiny_data, tmp_path):
+    a = tmp_path / "a"
+    assert _train(tiny_data, a, 2).exit_code == 0
+    w = a / "model.safetensors"
+    data = bytearray(w.read_bytes())
+    data[-10] ^= 0xFF
+    w.write_bytes(bytes(data))
+    r = _train(tiny_data, a, 4, "--resume")
+    assert r.exit_code == 1 and "checksum" in r.output
+
+
+def test_ddp_two_cpu_processes(tiny_data, tmp_path):
+    out = tmp_path / "ddp"
+    env = dict(os.environ, OMP_NUM_THREADS="1")
+    cmd = [sys.executable, "-m", "torch.distributed.run", "--nproc_per_node=2",
+           "--master_port=29533", "-m", "glyphvec.cli", "-q", "train", "--data",
+           str(tiny_data), "--out", str(out), "--steps", "3", "--batch", "2", "--width",
+           "8,16", "--val-every", "3", "--val-samples", "2", "--device", "cpu"]
+    r = subprocess.run(cmd, capture_output=True, text=True, env=env, timeout=300)
+    assert r.returncode == 0, r.stderr[-2000:]
+    assert (out / "model.safetensors").exists()
+    state = json.loads((out / "config.json").read_text())
+    assert state["steps"] == 3
+
+
+@pytest.fixture(scope="module")
+def tiny_model(tiny_data, tmp_path_factory):
+    out = tmp_path_factory.mktemp("run")
+    assert _train(tiny_data, out, 2).exit_code == 0
+    return out / "model.safetensors"
+
+
+def test_vectorize_font_and_image(tiny_model, quad_font, tmp_path):
+    import ufoLib2
+    out = tmp_path / "v"
+    r = run("vectorize", quad_font, "-o", out, "--model", tiny_model)
+    assert r.exit_code == 0, r.output
+    ufo = ufoLib2.Font.open(out / "Quad-Regular.ufo", validate=True)
+    d = next(g for g in ufo if g.unicodes == [ord("D")])
+    assert len(d.contours) == 2 and d.width == 800
+    assert all(p.type in ("qcurve", None) for c in d.contours for p in c.points)
+    doc = json.loads((out / "Quad-Regular" / "curves.json").read_text())
+    assert [g["character"] for g in doc["glyphs"]] == ["D", "O"]
+    assert doc["glyphs"][0]["loop_sizes"] == [15, 4]
+    assert (out / "Quad-Regular" / "svg" / "D.svg").exists()
+    assert (out / "Quad-Regular" / "preview.png").exists()
+    # again without --force: refused, exit 1
+    assert run("vectorize", quad_font, "-o", out, "--model", tiny_model).exit_code == 1
+    # an image: letter from the file name, output in its pixel coordinates
+    from PIL import Image
+    img = Image.new("L", (200, 160), 255)
+    img.paste(0, (60, 30, 120, 130))
+    img.save(tmp_path / "A.png")
+    r = run("vectorize", tmp_path / "A.png", "-o", out, "--model", tiny_model)
+    assert r.exit_code == 0, r.output
+    j = json.loads((out / "A.json").read_text())
+    pts = np.array([p for loop in j["glyphs"][0]["pixels"] for p in loop])
+    assert 40 < pts[:, 0].mean() < 140 and 20 < pts[:, 1].mean() < 140
+    img.save(tmp_path / "glyph.png")
+    r = run("vectorize", tmp_path / "glyph.png", "-o", out, "--model", tiny_model)
+    assert r.exit_code == 1 and "--letter" in r.output
+
+
+def test_eval_cross_checks(box_font, quad_font, tmp_path):
+    """The metric on the font's own outlines is ~0, and on a shifted copy ~ the shift."""
+    from fontTools.pens.transformPen import TransformPen
+    from glyphvec.export import build_ufo, write_ufo
+    from glyphvec.fonts import FontSource
+    from glyphvec.sample import sample_glyph
+    src = FontSource(quad_font)
+    g = src.glyph("D")
+    write_ufo(build_ufo([("D", g.outline, g.advance)], src.info), tmp_path / "same.ufo")
+    r = run("eval", quad_font, "--against", tmp_path / "same.ufo", "--letters", "D",
+            "--json", tmp_path / "same.json")
+    assert r.exit_code == 0, r.output
+    assert json.loads((tmp_path / "same.json").read_text())["mean"]["chamfer_px"] < 0.01
+    # shift by 5 font units: at the canvas scale, shift_px = 5 * sx * 128
+    from glyphvec.outline import QuadSegmentPen
+    pen = QuadSegmentPen()
+    g.outline.draw(TransformPen(pen, (1, 0, 0, 1, 5, 0)))
+    write_ufo(build_ufo([("D", pen.outline(), g.advance)], src.info), tmp_path / "shift.ufo")
+    r = run("eval", quad_font, "--against", tmp_path / "shift.ufo", "--letters", "D",
+            "--json", tmp_path / "shift.json")
+    got = json.loads((tmp_path / "shift.json").read_text())["mean"]["chamfer_px"]
+    shift_px = 5 * sample_glyph(g).transform.sx * 128
+    # a pure translation along x: outline points on vertical edges move by the full shift,
+    # on horizontal edges by less; the symmetric mean lies between 0 and 2 * shift
+    assert 0.3 * shift_px < got < 2 * shift_px
