@@ -275,10 +275,11 @@ def dataset_build(sources, out, letters, res, field_res, jobs, limit):
 @click.option("--seed", default=0, show_default=True)
 @click.option("--device", default="auto", show_default=True, help="auto, cpu, cuda, cuda:N")
 @click.option("--threads", default=0, help="torch threads (0: default).")
+@click.option("--time-limit", default=0.0, help="Stop with a checkpoint after N minutes.")
 @click.option("--resume", is_flag=True, help="Continue the run in --out.")
 @handle_errors
 def train(data, out, steps, batch, lr, loss, no_surface, no_alignment, templates, ckpt_every,
-          val_every, val_samples, width, seed, device, threads, resume):
+          val_every, val_samples, width, seed, device, threads, time_limit, resume):
     """Train the predictor (also under torchrun --nproc_per_node=N)."""
     from .model import ModelConfig
     from .train import TrainConfig, train as run_train
@@ -289,7 +290,7 @@ def train(data, out, steps, batch, lr, loss, no_surface, no_alignment, templates
     cfg = TrainConfig(str(data), str(out), steps, batch, lr, loss, not no_surface,
                       not no_alignment, ckpt_every=ckpt_every, val_every=val_every,
                       val_samples=val_samples, seed=seed, device=device, threads=threads,
-                      model=mc)
+                      time_limit_min=time_limit, model=mc)
     if resume and (out / "config.json").exists():
         saved = json.loads((out / "config.json").read_text())
         cfg.model = ModelConfig.from_json(json.dumps(saved["model"]))

@@ -53,6 +53,7 @@ class TrainConfig:
     seed: int = 0
     device: str = "auto"
     threads: int = 0  # torch threads (0: torch's default)
+    time_limit_min: float = 0.0  # stop (with a checkpoint) after this many minutes; 0: none
     model: ModelConfig = field(default_factory=ModelConfig)
 
     def to_dict(self) -> dict:
@@ -354,6 +355,11 @@ def train(cfg: TrainConfig, resume: bool = False, progress: bool = True) -> dict
     model.train()
     try:
         while step < cfg.steps and not stop["now"]:
+            if cfg.time_limit_min and time.time() - t0 > 60 * cfg.time_limit_min:
+                if rank == 0:
+                    tqdm.write(f"time limit of {cfg.time_limit_min:g} min reached at step "
+                               f"{step}; --resume continues", file=sys.stderr)
+                break
             b = {k: v.to(device) for k, v in batches.next().items()}
             out = model(b["image"], b["letter"])
             loss, terms = compute_loss(out, b, cfg, step, grid, res)

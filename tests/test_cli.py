@@ -14,8 +14,10 @@ def run(*args):
 
 def test_help_does_not_import_torch():
     code = ("import sys\nfrom click.testing import CliRunner\nfrom glyphvec.cli import main\n"
-            "cmds = [[]] + [[c] for c in main.commands] + "
-            "[['templates', c] for c in main.commands['templates'].commands]\n"
+            "cmds = [[]]\n"
+            "for c, cmd in main.commands.items():\n"
+            "    cmds.append([c])\n"
+            "    cmds += [[c, s] for s in getattr(cmd, 'commands', {})]\n"
             "for c in cmds:\n"
             "    r = CliRunner().invoke(main, c + ['--help'])\n"
             "    assert r.exit_code == 0, (c, r.output)\n"

@@ -1,0 +1,45 @@
+import numpy as np
+from fontTools.pens.recordingPen import RecordingPen
+
+from glyphvec.curves import CurveSet, Topology, segments_from_points
+from glyphvec.frame import Transform, frame_for_bounds
+from glyphvec.templates import letter_templates
+
+
+def test_topology_next_and_padding():
+    t = Topology((3, 2))
+    assert t.next_index().tolist() == [1, 2, 0, 4, 3]
+    nxt, mask = t.padded(7)
+    assert nxt.tolist() == [1, 2, 0, 4, 3, 5, 6] and mask.sum() == 5
+
+
+def test_segments_share_endpoints_numpy_and_torch():
+    import torch
+    cs = letter_templates()["A"].curves
+    segs = cs.segments
+    nxt = cs.topology.next_index()
+    assert np.allclose(segs[:, 2], segs[nxt, 0])
+    tseg = segments_from_points(torch.tensor(cs.points), torch.tensor(nxt))
+    assert np.allclose(tseg.numpy(), segs)
+
+
+def test_draw_closed_loops_and_source_space():
+    cs = letter_templates()["B"].curves
+    cs.transform = frame_for_bounds((0, 0, 500, 700))  # font units, y up
+    rec = RecordingPen()
+    cs.draw(rec, space="source")
+    ops = [op for op, _ in rec.value]
+    assert ops.count("moveTo") == 3 and ops.count("closePath") == 3
+    assert ops.count("qCurveTo") == 23
+    pts = np.array([a[-1] for op, a in rec.value if op == "qCurveTo"])
+    assert pts[:, 0].min() >= -1 and pts[:, 0].max() <= 501 and pts[:, 1].max() <= 701
+
+
+def test_json_has_canvas_and_source_points():
+    t = Transform(2.0, -2.0, 0.5, 0.5)
+    cs = CurveSet(letter_templates()["O"].curves.points, Topology((15, 4)), transform=t,
+                  character="O", template="O")
+    d = cs.to_json()
+    assert d["loop_sizes"] == [15, 4] and len(d["canvas"][0]) == 30 and len(d["canvas"][1]) == 8
+    c0, s0 = np.array(d["canvas"][0][0]), np.array(d["source"][0][0])
+    assert np.allclose(t.apply(s0), c0, atol=1e-5)
