@@ -311,36 +311,31 @@ def train(data, out, steps, batch, lr, loss, no_surface, no_alignment, templates
 @click.option("--location", default=None, help="Variable font instance, e.g. wght=700.")
 @click.option("--invert/--no-invert", default=None, help="Image polarity (default: detect).")
 @click.option("--force", is_flag=True, help="Overwrite existing outputs.")
+@click.option("--jobs", default=1, show_default=True, help="Worker processes (one model each).")
 @handle_errors
 def vectorize(inputs, out, letters, letter, model, device, font_number, location, invert,
-              force):
+              force, jobs):
     """Vectorise fonts, folders of fonts, or glyph images."""
-    from .errors import GlyphvecError
     from .fonts import parse_location
-    from .predict import Predictor
-    from .vectorize import classify_inputs, vectorize_font, vectorize_image
+    from .vectorize import classify_inputs, run_batch
     check_out_dir(out)
     items = classify_inputs(inputs)
     if not items:
         fail(f"{', '.join(map(str, inputs))}: no fonts or images found")
-    pred = Predictor(model, device)
-    chars = parse_letters(letters) if letters else pred.alphabet
-    loc = parse_location(location)
+    opts = {"out": out, "letters": parse_letters(letters) if letters else None,
+            "letter": letter, "model": model, "device": device, "font_number": font_number,
+            "location": parse_location(location), "invert": invert, "force": force}
     n_ok, n_glyphs, failures = 0, 0, []
-    for kind, path in items:
-        try:
-            if kind == "font":
-                r = vectorize_font(pred, path, out, chars, force, font_number, loc)
-            else:
-                r = vectorize_image(pred, path, out, letter, force, invert)
-            n_ok += 1
-            n_glyphs += r["glyphs"]
-            for msg in r["failed"]:
-                click.echo(f"glyphvec: warning: {msg}", err=True)
-            log(f"{path}: {r['glyphs']} glyphs")
-        except GlyphvecError as e:
-            failures.append(str(e))
-            click.echo(f"glyphvec: error: {e}", err=True)
+    for path, r, err in run_batch(items, opts, jobs):
+        if err:
+            failures.append(err)
+            click.echo(f"glyphvec: error: {err}", err=True)
+            continue
+        n_ok += 1
+        n_glyphs += r["glyphs"]
+        for msg in r["failed"]:
+            click.echo(f"glyphvec: warning: {msg}", err=True)
+        log(f"{path}: {r['glyphs']} glyphs")
     log(f"vectorised {n_glyphs} glyphs from {n_ok} of {len(items)} inputs"
         + (f"; {len(failures)} failed" if failures else ""))
     if failures:

@@ -103,3 +103,45 @@ def classify_inputs(paths) -> list[tuple[str, Path]]:
         else:
             out.append(("font", p))
     return out
+
+
+_worker: dict = {}
+
+
+def _init(opts):
+    import torch
+    from .predict import Predictor
+    torch.set_num_threads(1)
+    _worker["pred"] = Predictor(opts["model"], opts["device"])
+    _worker["opts"] = opts
+
+
+def _one(item):
+    kind, path = item
+    pred, o = _worker["pred"], _worker["opts"]
+    try:
+        if kind == "font":
+            r = vectorize_font(pred, path, Path(o["out"]), o["letters"] or pred.alphabet,
+                               o["force"], o["font_number"], o["location"] or None)
+        else:
+            r = vectorize_image(pred, path, Path(o["out"]), o["letter"], o["force"],
+                                o["invert"])
+        return path, r, None
+    except GlyphvecError as e:
+        return path, None, str(e)
+
+
+def run_batch(items, opts: dict, jobs: int = 1):
+    """Yield (path, result, error) for every input; a failure does not stop the others.
+
+    The model is loaded once per process (before any input is read, so a missing model
+    is one error, not one per input)."""
+    if jobs <= 1 or len(items) <= 1:
+        _init(opts)
+        for it in items:
+            yield _one(it)
+        return
+    import multiprocessing as mp
+    _init(opts)  # fail early, in this process, if the model cannot be loaded
+    with mp.get_context("spawn").Pool(jobs, initializer=_init, initargs=(opts,)) as pool:
+        yield from pool.imap(_one, items)

@@ -179,3 +179,15 @@ def test_eval_cross_checks(box_font, quad_font, tmp_path):
     # a pure translation along x: outline points on vertical edges move by the full shift,
     # on horizontal edges by less; the symmetric mean lies between 0 and 2 * shift
     assert 0.3 * shift_px < got < 2 * shift_px
+
+
+def test_vectorize_batch_with_jobs_carries_on(tiny_model, quad_font, box_font, tmp_path):
+    bad = tmp_path / "broken.ttf"
+    bad.write_bytes(b"\x00\x01\x00\x00" + b"\xff" * 60)
+    out = tmp_path / "v"
+    r = run("vectorize", quad_font, bad, box_font, "-o", out, "--model", tiny_model,
+            "--jobs", 2)
+    assert r.exit_code == 1
+    assert "broken.ttf" in r.output and "Traceback" not in r.output
+    assert (out / "Quad-Regular.ufo").is_dir() and (out / "Box-Regular.ufo").is_dir()
+    assert not list(out.glob(".*tmp*"))
