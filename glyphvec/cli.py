@@ -359,18 +359,22 @@ def vectorize(inputs, out, letters, letter, model, device, font_number, location
 @handle_errors
 def eval_cmd(fonts, model, against, letters, split, data, cls, limit, json_out, device):
     """Score vectorisation against the fonts' own outlines (DESIGN.md §3)."""
+    import numpy as np
     from .evaluate import evaluate, print_table
     items = [(Path(f), 0, {}, "") for f in fonts]
     if split:
         if not data:
             raise click.UsageError("--split needs --data")
         faces = json.loads((Path(data) / "faces.json").read_text())["faces"]
-        items += [(Path(f["file"]), f["face_index"], f["location"], f["cls"]) for f in faces
-                  if f["split"] == split and (cls is None or f["cls"] == cls)]
+        index = json.loads((Path(data) / "index.json").read_text())
+        dups = set(index.get("duplicate_faces", []))
+        items += [(Path(f["file"]), f["face_index"], f["location"], f["cls"])
+                  for k, f in enumerate(faces) if f["split"] == split and k not in dups
+                  and (cls is None or f["cls"] == cls)]
     if not items:
         raise click.UsageError("give fonts, or --split with --data")
-    if limit:
-        items = items[:limit]
+    if limit and len(items) > limit:  # evenly spaced, so a limit still spans the list
+        items = [items[int(i)] for i in np.linspace(0, len(items) - 1, limit)]
     res = evaluate(items, model, against, parse_letters(letters) if letters else None, device,
                    log=log)
     print_table(res)

@@ -274,7 +274,7 @@ def finalize(out: Path, refs: list[dict], n_shards: int) -> dict:
     }
     atomic_write_text(out / "index.json", json.dumps(
         {"format": FORMAT, "shards": n_shards, "offsets": offsets, "train": keep["train"],
-         "val": keep["val"], "summary": summary}))
+         "val": keep["val"], "duplicate_faces": sorted(dup_faces), "summary": summary}))
     atomic_write_text(out / "skipped.tsv", "".join(f"{a}\t{b}\n" for a, b in skips))
     return summary
 

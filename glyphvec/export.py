@@ -12,6 +12,8 @@ from pathlib import Path
 
 import numpy as np
 
+from fontTools.pens.roundingPen import RoundingPen
+
 from .fonts import FontInfo
 from .io import atomic_dir, atomic_write_text
 from .outline import Outline, sample_segments
@@ -123,35 +125,18 @@ def build_ufo(glyphs: list[tuple[str, Outline, float]], info: FontInfo, style_su
         g = font.newGlyph(name)
         g.unicodes = [ord(char)]
         g.width = int(round(advance)) if advance else int(info.units_per_em * 0.6)
-        oriented = orient(outline, y_up=True)
-        pen = g.getPen()
-        for c in oriented.contours:
-            # UFO convention: on-curve start, then qcurve segments
-            pen.moveTo(_r(c[0, 0]))
-            for p0, p1, p2 in c:
-                if _is_line(p0, p1, p2):
-                    pen.lineTo(_r(p2))
-                else:
-                    pen.qCurveTo(_r(p1), _r(p2))
-            pen.closePath()
+        # outer contours CCW, counters CW; coordinates rounded to 1/100 unit
+        orient(outline, y_up=True).draw(RoundingPen(g.getPen(), roundFunc=_r))
         order.append(name)
     font.glyphOrder = order
     font.lib["public.glyphOrder"] = order
     return font
 
 
-def _is_line(p0, p1, p2) -> bool:
-    return bool(np.allclose(p1, (p0 + p2) / 2, atol=1e-6 * max(1.0, float(np.abs(p0).max())),
-                            rtol=0))
-
-
-def _r(p) -> tuple[float, float]:
-    """Coordinates as written: rounded to 1/100 unit, integers where they are."""
-    out = []
-    for v in p:
-        v = round(float(v), 2)
-        out.append(int(v) if v == int(v) else v)
-    return tuple(out)
+def _r(v: float):
+    """A coordinate as written: rounded to 1/100 unit, an integer where it is one."""
+    v = round(float(v), 2)
+    return int(v) if v == int(v) else v
 
 
 def write_ufo(font, path, overwrite: bool = False) -> None:

@@ -83,7 +83,10 @@ class Outline:
 
 
 def _is_line(p0, p1, p2) -> bool:
-    return bool(np.allclose(p1, (np.asarray(p0) + np.asarray(p2)) / 2, atol=1e-9, rtol=0))
+    """Is the control point the chord's midpoint (a straight segment)?"""
+    mid = (np.asarray(p0) + np.asarray(p2)) / 2
+    scale = max(1.0, float(np.abs(mid).max()))
+    return bool(np.allclose(p1, mid, atol=1e-9 * scale, rtol=0))
 
 
 def _signed_area(c: np.ndarray) -> float:
