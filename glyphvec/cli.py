@@ -355,9 +355,12 @@ def vectorize(inputs, out, letters, letter, model, device, font_number, location
 @click.option("--class", "cls", default=None, help="With --split: only faces of this class.")
 @click.option("--limit", default=None, type=int, help="At most N fonts.")
 @click.option("--json", "json_out", default=None, type=click.Path(path_type=Path))
+@click.option("--markdown", "md_out", default=None, type=click.Path(path_type=Path),
+              help="Also write mean and per-letter tables as markdown.")
 @click.option("--device", default="auto", show_default=True)
 @handle_errors
-def eval_cmd(fonts, model, against, letters, split, data, cls, limit, json_out, device):
+def eval_cmd(fonts, model, against, letters, split, data, cls, limit, json_out, md_out,
+             device):
     """Score vectorisation against the fonts' own outlines (DESIGN.md §3)."""
     import numpy as np
     from .evaluate import evaluate, print_table
@@ -378,9 +381,13 @@ def eval_cmd(fonts, model, against, letters, split, data, cls, limit, json_out, 
     res = evaluate(items, model, against, parse_letters(letters) if letters else None, device,
                    log=log)
     print_table(res)
+    from .io import atomic_write_text
     if json_out:
-        from .io import atomic_write_text
         atomic_write_text(json_out, json.dumps(res, indent=1))
+    if md_out and res["mean"]["glyphs"]:
+        from .evaluate import markdown
+        what = f"split {split}" + (f", class {cls}" if cls else "") if split else "fonts"
+        atomic_write_text(md_out, markdown(res, what))
     if res["failed"] and not res["fonts"]:
         sys.exit(1)
 

@@ -102,3 +102,17 @@ def print_table(res: dict) -> None:
     if m["glyphs"]:
         print(f"{'mean over ' + str(m['glyphs']) + ' glyphs':50s} {m['chamfer_px']:10.3f} "
               f"{m['iou']:7.4f}")
+
+
+def markdown(res: dict, title: str) -> str:
+    """Mean and per-letter tables in markdown."""
+    m = res["mean"]
+    lines = [f"### {title}", "",
+             f"{m['fonts']} faces, {m['glyphs']} glyphs: mean Chamfer "
+             f"**{m['chamfer_px']:.3f} px**, mean IoU **{m['iou']:.4f}**"
+             + (f"; network {res['ms_per_glyph']:.2f} ms per glyph" if res.get("ms_per_glyph")
+                else ""), "",
+             "| letter | Chamfer px | IoU | glyphs |", "| --- | --- | --- | --- |"]
+    for ch, v in res["per_letter"].items():
+        lines.append(f"| {ch} | {v['chamfer_px']:.3f} | {v['iou']:.4f} | {v['n']} |")
+    return "\n".join(lines) + "\n"

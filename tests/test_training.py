@@ -164,8 +164,9 @@ def test_eval_cross_checks(box_font, quad_font, tmp_path):
     g = src.glyph("D")
     write_ufo(build_ufo([("D", g.outline, g.advance)], src.info), tmp_path / "same.ufo")
     r = run("eval", quad_font, "--against", tmp_path / "same.ufo", "--letters", "D",
-            "--json", tmp_path / "same.json")
+            "--json", tmp_path / "same.json", "--markdown", tmp_path / "same.md")
     assert r.exit_code == 0, r.output
+    assert "| D |" in (tmp_path / "same.md").read_text()
     assert json.loads((tmp_path / "same.json").read_text())["mean"]["chamfer_px"] < 0.01
     # shift by 5 font units: at the canvas scale, shift_px = 5 * sx * 128
     from glyphvec.outline import QuadSegmentPen
@@ -191,3 +192,32 @@ def test_vectorize_batch_with_jobs_carries_on(tiny_model, quad_font, box_font, t
     assert "broken.ttf" in r.output and "Traceback" not in r.output
     assert (out / "Quad-Regular.ufo").is_dir() and (out / "Box-Regular.ufo").is_dir()
     assert not list(out.glob(".*tmp*"))
+
+
+@pytest.mark.parametrize("flags,present,absent", [
+    (["--loss", "chamfer"], ["chamfer"], ["surface", "alignment"]),
+    (["--no-surface"], ["alignment"], ["surface", "chamfer"]),
+    (["--no-alignment"], ["surface"], ["alignment", "chamfer"]),
+    (["--templates", "simple"], ["surface", "alignment"], ["chamfer"]),
+])
+def test_ablation_switches(tiny_data, tmp_path, flags, present, absent):
+    import csv
+    out = tmp_path / "abl"
+    r = run("-q", "train", "--data", tiny_data, "--out", out, "--steps", 10, "--batch", 4,
+            "--width", "8,16", "--val-every", 100, *flags)
+    assert r.exit_code == 0, r.output
+    row = list(csv.DictReader(open(out / "log.csv")))[-1]
+    for k in present:
+        assert row[k] != "" and float(row[k]) >= 0, k
+    for k in absent:
+        assert row[k] == "", k
+    cfg = json.loads((out / "config.json").read_text())
+    if "simple" in flags:
+        assert cfg["model"]["templates"] == "simple"
+        # the simple template of a one-loop letter is the 15-curve ring, not the letter's
+        from glyphvec.model import load_weights
+        m = load_weights(out / "model.safetensors")
+        from glyphvec.templates import load_templates
+        ring = load_templates()["simple-1"].curves.points
+        c = m.cfg.alphabet.index("C")
+        assert np.allclose(m.tpl_points[c, :15].numpy(), ring, atol=1e-6)
