@@ -325,17 +325,23 @@ def vectorize(inputs, out, letters, letter, model, device, font_number, location
     opts = {"out": out, "letters": parse_letters(letters) if letters else None,
             "letter": letter, "model": model, "device": device, "font_number": font_number,
             "location": parse_location(location), "invert": invert, "force": force}
+    from tqdm import tqdm
     n_ok, n_glyphs, failures = 0, 0, []
+    bar = tqdm(total=len(items), unit="input", file=sys.stderr, desc="vectorize",
+               disable=Ctx.quiet or len(items) < 2)
     for path, r, err in run_batch(items, opts, jobs):
+        bar.update(1)
         if err:
             failures.append(err)
-            click.echo(f"glyphvec: error: {err}", err=True)
+            bar.write(f"glyphvec: error: {err}", file=sys.stderr)
             continue
         n_ok += 1
         n_glyphs += r["glyphs"]
         for msg in r["failed"]:
-            click.echo(f"glyphvec: warning: {msg}", err=True)
-        log(f"{path}: {r['glyphs']} glyphs")
+            bar.write(f"glyphvec: warning: {msg}", file=sys.stderr)
+        if len(items) < 2:
+            log(f"{path}: {r['glyphs']} glyphs")
+    bar.close()
     log(f"vectorised {n_glyphs} glyphs from {n_ok} of {len(items)} inputs"
         + (f"; {len(failures)} failed" if failures else ""))
     if failures:

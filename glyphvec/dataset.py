@@ -263,6 +263,8 @@ def finalize(out: Path, refs: list[dict], n_shards: int) -> dict:
         reasons[key] = reasons.get(key, 0) + 1
     faces_with_glyphs = len(face_sigs)
     summary = {
+        "font_files": len({r["file"] for r in refs}),
+        "font_files_with_glyphs": len({refs[f]["file"] for f in face_sigs}),
         "faces_planned": len(refs), "faces_with_glyphs": faces_with_glyphs,
         "duplicate_faces": len(dup_faces), "glyphs_total": total,
         "glyphs_train": len(keep["train"]), "glyphs_val": len(keep["val"]),
