@@ -61,8 +61,10 @@ def read_ink(path, invert: bool | None = None) -> tuple[np.ndarray, bool]:
                 grey = _to_grey(im)
     except ImageError:
         raise
-    except (UnidentifiedImageError, Image.DecompressionBombError,
-            Image.DecompressionBombWarning) as e:
+    except (Image.DecompressionBombError, Image.DecompressionBombWarning):
+        raise ImageError(f"image is too large (more than {MAX_PIXELS} pixels): refused as a "
+                         f"possible decompression bomb", path) from None
+    except UnidentifiedImageError as e:
         raise ImageError(f"not a readable image ({str(e).splitlines()[0][:160]})", path) from None
     except (OSError, ValueError, SyntaxError) as e:
         raise ImageError(f"cannot decode image ({str(e).splitlines()[0][:160]})", path) from None

@@ -88,3 +88,26 @@ def test_bad_images(tmp_path):
     junk.write_bytes(b"not an image at all")
     with pytest.raises(ImageError, match="junk.png"):
         load_image(junk)
+
+
+def test_huge_image_refused_before_decoding(tmp_path):
+    # a 20000 x 20000 PNG compresses to almost nothing: a decompression bomb
+    p = tmp_path / "bomb.png"
+    from PIL import Image as I
+    old = I.MAX_IMAGE_PIXELS
+    I.MAX_IMAGE_PIXELS = None
+    try:
+        I.new("1", (20000, 20000), 1).save(p)
+    finally:
+        I.MAX_IMAGE_PIXELS = old
+    with pytest.raises(ImageError, match="too large"):
+        load_image(p)
+
+
+def test_animated_gif_uses_first_frame(tmp_path, box_font):
+    _, ink = glyph_image(box_font)
+    a = Image.fromarray(((1 - ink) * 255).astype(np.uint8))
+    b = Image.new("L", a.size, 255)
+    p = tmp_path / "anim.gif"
+    a.save(p, save_all=True, append_images=[b], duration=100, loop=0)
+    assert load_image(p).ink.max() > 0.8
