@@ -36,6 +36,8 @@ class ModelConfig:
     max_curves: int = 23  # 15 + 4 + 4: the largest template (B)
     max_stroke: float = 0.02  # stroke width range in canvas units (0.02 = 2.56 px at 128²)
     templates: str = "letter"  # "letter" or "simple"
+    coords: bool = False  # add x, y coordinate channels to the input (CoordConv)
+    pool: str = "avg"  # "avg" (global average, as ResNet) or "flatten" (keeps the layout)
     placement: dict = field(default_factory=lambda: dict(PLACEMENT))
 
     def to_json(self) -> str:
@@ -96,7 +98,8 @@ class GlyphNet(nn.Module):
         super().__init__()
         self.cfg = cfg
         L = len(cfg.alphabet)
-        layers = [nn.Conv2d(1 + L, cfg.stem, 3, 2, 1, bias=False), nn.BatchNorm2d(cfg.stem),
+        cin0 = 1 + L + (2 if cfg.coords else 0)
+        layers = [nn.Conv2d(cin0, cfg.stem, 3, 2, 1, bias=False), nn.BatchNorm2d(cfg.stem),
                   nn.ReLU()]
         cin = cfg.stem
         for w, nb in zip(cfg.widths, cfg.blocks):
@@ -104,7 +107,8 @@ class GlyphNet(nn.Module):
                 layers.append(Block(cin, w, 2 if b == 0 else 1))
                 cin = w
         self.encoder = nn.Sequential(*layers)
-        self.fc = nn.Linear(cin, cfg.hidden)
+        side = cfg.res // 2 ** (1 + len(cfg.widths))
+        self.fc = nn.Linear(cin * (side * side if cfg.pool == "flatten" else 1), cfg.hidden)
         self.head_points = nn.Linear(cfg.hidden, cfg.max_curves * 4)
         self.head_strokes = nn.Linear(cfg.hidden, cfg.max_curves)
         nn.init.zeros_(self.head_points.weight)
@@ -124,8 +128,14 @@ class GlyphNet(nn.Module):
         """
         B, _, H, W = image.shape
         onehot = F.one_hot(letter.long(), len(self.cfg.alphabet)).to(image.dtype)
-        x = torch.cat([image, onehot[:, :, None, None].expand(-1, -1, H, W)], 1)
-        h = self.encoder(x).mean((2, 3))
+        chans = [image, onehot[:, :, None, None].expand(-1, -1, H, W)]
+        if self.cfg.coords:
+            ys = torch.linspace(-1, 1, H, device=image.device, dtype=image.dtype)
+            xs = torch.linspace(-1, 1, W, device=image.device, dtype=image.dtype)
+            chans += [xs[None, None, None, :].expand(B, 1, H, W),
+                      ys[None, None, :, None].expand(B, 1, H, W)]
+        f = self.encoder(torch.cat(chans, 1))
+        h = f.flatten(1) if self.cfg.pool == "flatten" else f.mean((2, 3))
         h = F.relu(self.fc(h))
         tpl = self.tpl_points[letter]
         base = torch.logit(tpl.clamp(1e-3, 1 - 1e-3))

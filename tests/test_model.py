@@ -1,0 +1,30 @@
+import pytest
+import torch
+
+from glyphvec.model import GlyphNet, ModelConfig, load_weights, n_params, save_weights
+
+
+@pytest.mark.parametrize("coords,pool", [(False, "avg"), (True, "flatten")])
+def test_untrained_model_outputs_its_templates(coords, pool):
+    m = GlyphNet(ModelConfig(widths=(8, 16), blocks=(1, 1), coords=coords, pool=pool)).eval()
+    x = torch.rand(3, 1, 128, 128)
+    letters = torch.tensor([0, 1, 14])  # A, B, O
+    out = m(x, letters)
+    assert out["points"].shape == (3, 23, 2, 2) and out["segments"].shape == (3, 23, 3, 2)
+    assert out["mask"].sum(1).tolist() == [19, 23, 19]
+    mask = out["mask"]
+    assert torch.allclose(out["points"][mask], out["template"][mask], atol=1e-3)
+    assert (out["strokes"] > 0).all() and (out["strokes"] < 0.02).all()
+
+
+def test_weights_round_trip_and_refuse_foreign_files(tmp_path):
+    from glyphvec.errors import GlyphvecError
+    m = GlyphNet(ModelConfig(widths=(8, 16), blocks=(1, 1), pool="flatten", coords=True))
+    p = tmp_path / "m.safetensors"
+    save_weights(m, p)
+    back = load_weights(p)
+    assert back.cfg == m.cfg and n_params(back) == n_params(m)
+    junk = tmp_path / "junk.safetensors"
+    junk.write_bytes(b"\x08\x00\x00\x00\x00\x00\x00\x00{}      ")
+    with pytest.raises(GlyphvecError):
+        load_weights(junk)
