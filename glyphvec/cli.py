@@ -292,8 +292,24 @@ def train(data, out, steps, batch, lr, loss, no_surface, no_alignment, templates
                       val_samples=val_samples, seed=seed, device=device, threads=threads,
                       time_limit_min=time_limit, model=mc)
     if resume and (out / "config.json").exists():
+        # the run's own settings, except what this command line says explicitly
+        # (e.g. more --steps, another --lr or --time-limit); the model cannot change
+        import dataclasses
+        from click.core import ParameterSource
         saved = json.loads((out / "config.json").read_text())
-        cfg.model = ModelConfig.from_json(json.dumps(saved["model"]))
+        ctx = click.get_current_context()
+        explicit = {name for name in ctx.params
+                    if ctx.get_parameter_source(name) == ParameterSource.COMMANDLINE}
+        given = {"steps": steps, "batch": batch, "lr": lr, "ckpt_every": ckpt_every,
+                 "val_every": val_every, "val_samples": val_samples, "device": device,
+                 "threads": threads, "time_limit_min": time_limit}
+        fields = {f.name for f in dataclasses.fields(TrainConfig)} - {"model", "data", "out"}
+        kept = {k: v for k, v in saved.items() if k in fields}
+        for opt, key in (("time_limit", "time_limit_min"), *((k, k) for k in given)):
+            if opt in explicit:
+                kept[key] = given[key]
+        cfg = TrainConfig(str(data), str(out), model=ModelConfig.from_json(
+            json.dumps(saved["model"])), **kept)
     r = run_train(cfg, resume=resume, progress=not Ctx.quiet)
     log(f"trained to step {r['step']} in {r['wall_s']:.0f} s")
 

@@ -331,6 +331,8 @@ def train(cfg: TrainConfig, resume: bool = False, progress: bool = True) -> dict
         if not (run / "resume.pt").exists():
             raise ValueError(f"{run}: nothing to resume (no resume.pt)")
         step, best = load_checkpoint(run, model, opt, batches, device)
+        for g in opt.param_groups:  # a resumed run may be given another learning rate
+            g["lr"] = cfg.lr
     elif (run / "resume.pt").exists():
         raise ValueError(f"{run}: holds a run already; use --resume to continue it or "
                          f"another --out")

@@ -221,3 +221,17 @@ def test_ablation_switches(tiny_data, tmp_path, flags, present, absent):
         ring = load_templates()["simple-1"].curves.points
         c = m.cfg.alphabet.index("C")
         assert np.allclose(m.tpl_points[c, :15].numpy(), ring, atol=1e-6)
+
+
+def test_resume_keeps_the_runs_settings_unless_given(tiny_data, tmp_path):
+    out = tmp_path / "r"
+    assert _train(tiny_data, out, 2, "--lr", "0.002").exit_code == 0
+    # resume without --lr: the run's 0.002 stays; with --steps: more steps
+    r = run("-q", "train", "--data", tiny_data, "--out", out, "--steps", 4, "--resume")
+    assert r.exit_code == 0, r.output
+    cfg = json.loads((out / "config.json").read_text())
+    assert cfg["lr"] == 0.002 and cfg["steps"] == 4 and cfg["batch"] == 4
+    r = run("-q", "train", "--data", tiny_data, "--out", out, "--steps", 5, "--lr", "0.0005",
+            "--resume")
+    assert r.exit_code == 0
+    assert json.loads((out / "config.json").read_text())["lr"] == 0.0005
