@@ -275,22 +275,31 @@ def dataset_build(sources, out, letters, res, field_res, jobs, limit):
 @click.option("--seed", default=0, show_default=True)
 @click.option("--device", default="auto", show_default=True, help="auto, cpu, cuda, cuda:N")
 @click.option("--threads", default=0, help="torch threads (0: default).")
+@click.option("--coords", is_flag=True, help="Model: add x, y input channels (CoordConv).")
+@click.option("--pool", type=click.Choice(["avg", "flatten"]), default="avg",
+              show_default=True, help="Model: global average pool, or flatten the last map.")
+@click.option("--template-hold", default=1500, show_default=True,
+              help="Steps at full template weight before it decays.")
+@click.option("--template-decay", default=500.0, show_default=True,
+              help="Decay constant of the template weight (steps).")
 @click.option("--time-limit", default=0.0, help="Stop with a checkpoint after N minutes.")
 @click.option("--resume", is_flag=True, help="Continue the run in --out.")
 @handle_errors
 def train(data, out, steps, batch, lr, loss, no_surface, no_alignment, templates, ckpt_every,
-          val_every, val_samples, width, seed, device, threads, time_limit, resume):
+          val_every, val_samples, width, seed, device, threads, coords, pool, template_hold,
+          template_decay, time_limit, resume):
     """Train the predictor (also under torchrun --nproc_per_node=N)."""
     from .model import ModelConfig
     from .train import TrainConfig, train as run_train
-    mc = ModelConfig(templates=templates)
+    mc = ModelConfig(templates=templates, coords=coords, pool=pool)
     if width:
         mc.widths = tuple(int(w) for w in width.split(","))
         mc.blocks = (1,) * len(mc.widths)
     cfg = TrainConfig(str(data), str(out), steps, batch, lr, loss, not no_surface,
                       not no_alignment, ckpt_every=ckpt_every, val_every=val_every,
                       val_samples=val_samples, seed=seed, device=device, threads=threads,
-                      time_limit_min=time_limit, model=mc)
+                      time_limit_min=time_limit, template_hold=template_hold,
+                      template_decay=template_decay, model=mc)
     if resume and (out / "config.json").exists():
         # the run's own settings, except what this command line says explicitly
         # (e.g. more --steps, another --lr or --time-limit); the model cannot change

@@ -235,3 +235,16 @@ def test_resume_keeps_the_runs_settings_unless_given(tiny_data, tmp_path):
             "--resume")
     assert r.exit_code == 0
     assert json.loads((out / "config.json").read_text())["lr"] == 0.0005
+
+
+def test_model_and_schedule_flags_reach_the_run(tiny_data, tmp_path):
+    out = tmp_path / "cf"
+    r = _train(tiny_data, out, 2, "--coords", "--pool", "flatten", "--template-hold", 0,
+               "--template-decay", 100)
+    assert r.exit_code == 0, r.output
+    cfg = json.loads((out / "config.json").read_text())
+    assert cfg["model"]["coords"] is True and cfg["model"]["pool"] == "flatten"
+    assert cfg["template_hold"] == 0 and cfg["template_decay"] == 100
+    import csv
+    w = [float(row["template_w"]) for row in csv.DictReader(open(out / "log.csv"))]
+    assert w == [] or w[0] < 10
