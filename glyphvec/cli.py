@@ -11,6 +11,7 @@ import json
 import string
 import sys
 from pathlib import Path
+from typing import NoReturn
 
 import click
 
@@ -29,7 +30,7 @@ def log(msg: str, level: int = 0) -> None:
         click.echo(msg, err=True)
 
 
-def fail(msg: str) -> "typing.NoReturn":  # noqa: F821
+def fail(msg: str) -> NoReturn:
     click.echo(f"glyphvec: error: {msg}", err=True)
     sys.exit(1)
 

@@ -26,7 +26,7 @@ def oracle(seg: torch.Tensor, grid: torch.Tensor) -> torch.Tensor:
     pts = pts_at(t)  # (n, C, 2)
     d = torch.cdist(grid, pts.reshape(-1, 2))  # (P, n*C)
     best = d.argmin(1)
-    ti, ci = best // s.shape[0], best % s.shape[0]
+    ti = best // s.shape[0]
     lo = (t[ti] - 1.0 / (n - 1)).clamp(0, 1)
     hi = (t[ti] + 1.0 / (n - 1)).clamp(0, 1)
     fine = lo[:, None] + (hi - lo)[:, None] * torch.linspace(0, 1, 2001, dtype=torch.float64)
@@ -108,7 +108,7 @@ def test_envelope_gradient_matches_naive_autograd():
 def test_target_field_of_a_square(box_font):
     s = sample_glyph(FontSource(box_font).glyph("A"), res=RES, field=True)
     # the 600x700 box placed on the canvas: height 0.8, width 0.8*6/7, centred
-    h, w = 0.8, 0.8 * 600 / 700
+    w = 0.8 * 600 / 700
     x0, x1, y0, y1 = 0.5 - w / 2, 0.5 + w / 2, 0.1, 0.9
     g = pixel_grid(RES, dtype=np.float64)
     x, y = g[:, 0], g[:, 1]
