@@ -315,8 +315,12 @@ def train(data, out, steps, batch, lr, loss, no_surface, no_alignment, templates
                  "threads": threads, "time_limit_min": time_limit}
         fields = {f.name for f in dataclasses.fields(TrainConfig)} - {"model", "data", "out"}
         kept = {k: v for k, v in saved.items() if k in fields}
-        for opt, key in (("time_limit", "time_limit_min"), *((k, k) for k in given)):
-            if opt in explicit:
+        given.update({"surface": not no_surface, "alignment": not no_alignment, "loss": loss})
+        flags = {"time_limit": "time_limit_min", "no_surface": "surface",
+                 "no_alignment": "alignment"}
+        for opt in explicit:
+            key = flags.get(opt, opt)
+            if key in given:
                 kept[key] = given[key]
         cfg = TrainConfig(str(data), str(out), model=ModelConfig.from_json(
             json.dumps(saved["model"])), **kept)

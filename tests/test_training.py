@@ -232,9 +232,10 @@ def test_resume_keeps_the_runs_settings_unless_given(tiny_data, tmp_path):
     cfg = json.loads((out / "config.json").read_text())
     assert cfg["lr"] == 0.002 and cfg["steps"] == 4 and cfg["batch"] == 4
     r = run("-q", "train", "--data", tiny_data, "--out", out, "--steps", 5, "--lr", "0.0005",
-            "--resume")
+            "--no-alignment", "--resume")
     assert r.exit_code == 0
-    assert json.loads((out / "config.json").read_text())["lr"] == 0.0005
+    cfg = json.loads((out / "config.json").read_text())
+    assert cfg["lr"] == 0.0005 and cfg["alignment"] is False and cfg["surface"] is True
 
 
 def test_model_and_schedule_flags_reach_the_run(tiny_data, tmp_path):
