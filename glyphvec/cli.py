@@ -106,6 +106,7 @@ def rasterize(fonts, out, letters, res, field, font_number, location, force):
     from .fonts import FontSource, find_fonts, parse_location
     from .io import atomic_path
     from .sample import sample_glyph
+    from .vectorize import char_file
 
     check_out_dir(out)
     loc = parse_location(location)
@@ -123,7 +124,7 @@ def rasterize(fonts, out, letters, res, field, font_number, location, force):
             continue
         d = out / path.stem
         for ch in chars:
-            png, npy = d / f"{_safe_char(ch)}.png", d / f"{_safe_char(ch)}.npy"
+            png, npy = d / f"{char_file(ch)}.png", d / f"{char_file(ch)}.npy"
             if not force and (png.exists() or (field and npy.exists())):
                 failures.append(f"{png}: exists (use --force to overwrite)")
                 click.echo(f"glyphvec: error: {failures[-1]}", err=True)
@@ -145,11 +146,6 @@ def rasterize(fonts, out, letters, res, field, font_number, location, force):
     log(f"rasterized {done} glyphs from {len(files)} fonts; {len(failures)} failed")
     if failures:
         sys.exit(1)
-
-
-def _safe_char(ch: str) -> str:
-    """File name for a character: itself when it is an ASCII letter or digit, else U+XXXX."""
-    return ch if ch.isascii() and ch.isalnum() else f"U+{ord(ch):04X}"
 
 
 # -- templates ---------------------------------------------------------------------------
