@@ -94,14 +94,16 @@ def closest_one(ax, ay, bx, by, cx, cy, px, py):
 
 @njit(cache=True, parallel=True, fastmath=_FM)
 def solve_min(seg, strokes, valid, grid, out_idx, out_t):
-    """seg (B, C, 3, 2) f8, strokes (B, C) f8, valid (B, C) bool, grid (P, 2) f8 →
-    out_idx (B, P) i8, out_t (B, P) f8: winner by lifted distance max(d − s, 0)."""
+    """seg (B, C, 3, 2) f8, strokes (B, C) f8, valid (B, C) bool, grid (G, P, 2) f8 with
+    G = 1 (one grid for all) or G = B (points per sample) → out_idx (B, P) i8, out_t (B, P)
+    f8: winner by lifted distance max(d − s, 0)."""
     B, C = seg.shape[0], seg.shape[1]
-    P = grid.shape[0]
+    G, P = grid.shape[0], grid.shape[1]
     for job in prange(B * P):
         b = job // P
         i = job - b * P
-        px, py = grid[i, 0], grid[i, 1]
+        gb = b if G > 1 else 0
+        px, py = grid[gb, i, 0], grid[gb, i, 1]
         # pass 1: an upper bound from the curves' endpoints (real points of the curves)
         best = np.inf
         for c in range(C):

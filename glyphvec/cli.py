@@ -265,6 +265,12 @@ def dataset_build(sources, out, letters, res, field_res, jobs, limit):
 @click.option("--no-alignment", is_flag=True, help="Ablation: drop the alignment term.")
 @click.option("--templates", type=click.Choice(["letter", "simple"]), default="letter",
               show_default=True)
+@click.option("--align-region", type=click.Choice(["grid", "band"]), default="grid",
+              show_default=True, help="Alignment term over the whole grid (the paper) or "
+              "only near the true outline.")
+@click.option("--lr-schedule", type=click.Choice(["constant", "cosine"]), default="constant",
+              show_default=True, help="Constant (the paper) or cosine down to lr/20.")
+@click.option("--no-classifier", is_flag=True, help="Model: no letter classifier.")
 @click.option("--ckpt-every", default=500, show_default=True)
 @click.option("--val-every", default=1000, show_default=True)
 @click.option("--val-samples", default=512, show_default=True)
@@ -284,11 +290,12 @@ def dataset_build(sources, out, letters, res, field_res, jobs, limit):
 @handle_errors
 def train(data, out, steps, batch, lr, loss, no_surface, no_alignment, templates, ckpt_every,
           val_every, val_samples, width, seed, device, threads, coords, pool, template_hold,
-          template_decay, time_limit, resume):
+          template_decay, time_limit, resume, align_region, lr_schedule, no_classifier):
     """Train the predictor (also under torchrun --nproc_per_node=N)."""
     from .model import ModelConfig
     from .train import TrainConfig, train as run_train
-    mc = ModelConfig(templates=templates, coords=coords, pool=pool)
+    mc = ModelConfig(templates=templates, coords=coords, pool=pool,
+                     classifier=not no_classifier)
     if width:
         mc.widths = tuple(int(w) for w in width.split(","))
         mc.blocks = (1,) * len(mc.widths)
@@ -296,7 +303,8 @@ def train(data, out, steps, batch, lr, loss, no_surface, no_alignment, templates
                       not no_alignment, ckpt_every=ckpt_every, val_every=val_every,
                       val_samples=val_samples, seed=seed, device=device, threads=threads,
                       time_limit_min=time_limit, template_hold=template_hold,
-                      template_decay=template_decay, model=mc)
+                      template_decay=template_decay, align_region=align_region,
+                      lr_schedule=lr_schedule, model=mc)
     if resume and (out / "config.json").exists():
         # the run's own settings, except what this command line says explicitly
         # (e.g. more --steps, another --lr or --time-limit); the model cannot change
@@ -308,7 +316,8 @@ def train(data, out, steps, batch, lr, loss, no_surface, no_alignment, templates
                     if ctx.get_parameter_source(name) == ParameterSource.COMMANDLINE}
         given = {"steps": steps, "batch": batch, "lr": lr, "ckpt_every": ckpt_every,
                  "val_every": val_every, "val_samples": val_samples, "device": device,
-                 "threads": threads, "time_limit_min": time_limit}
+                 "threads": threads, "time_limit_min": time_limit,
+                 "align_region": align_region, "lr_schedule": lr_schedule}
         fields = {f.name for f in dataclasses.fields(TrainConfig)} - {"model", "data", "out"}
         kept = {k: v for k, v in saved.items() if k in fields}
         given.update({"surface": not no_surface, "alignment": not no_alignment, "loss": loss})

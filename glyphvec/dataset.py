@@ -127,12 +127,12 @@ def _outline_sig(outline_canvas) -> int:
 
 def process_face(ref: FaceRef, alphabet: str, res: int, field_res: int):
     """All glyphs of one face: arrays, plus a list of (what, why) skips."""
-    import torch
     from .errors import GlyphvecError
     from .fields import outline_field
     from .fonts import FontSource
     from .sample import sample_glyph
-    torch.set_num_threads(1)
+    from .fields import set_threads
+    set_threads(1)
     rows, skips = [], []
     try:
         src = FontSource(ref.file, ref.face_index, ref.location or None)

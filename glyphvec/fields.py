@@ -36,6 +36,21 @@ import torch
 _TWO_PI_3 = 2.0 * math.pi / 3.0
 
 
+def set_threads(n: int) -> None:
+    """Use ``n`` threads in torch and in the numba kernel.
+
+    Worker processes (``--jobs``, DDP ranks on one CPU) must call this: numba's pool
+    otherwise starts one thread per core in every process, and two processes on two cores
+    then run ten times slower than one (measured: 2.4 s/step against 0.45 s/step).
+    """
+    torch.set_num_threads(n)
+    try:
+        import numba
+    except ImportError:
+        return
+    numba.set_num_threads(max(1, min(n, numba.config.NUMBA_NUM_THREADS)))
+
+
 def _candidates_d2(ax, ay, bx, by, cx, cy, px, py):
     """Squared distance and its parameter for every (curve, point) pair: elementwise on
     broadcast tensors.  Returns ``(d2, t)``."""
@@ -104,13 +119,14 @@ def _candidates_d2(ax, ay, bx, by, cx, cy, px, py):
 def _solve_min(seg, strokes, valid, grid):
     """For each (batch, point): the winning curve and its t.
 
-    ``seg`` (B, C, 3, 2), ``strokes`` (B, C), ``valid`` (B, C) bool, ``grid`` (P, 2).
-    Returns ``idx`` (B, P) long and ``t`` (B, P).  Curves are compared by lifted distance
-    ``max(d - s, 0)``; ties go to the smaller raw distance.
+    ``seg`` (B, C, 3, 2), ``strokes`` (B, C), ``valid`` (B, C) bool, ``grid`` (P, 2) or
+    (B, P, 2).  Returns ``idx`` (B, P) long and ``t`` (B, P).  Curves are compared by
+    lifted distance ``max(d - s, 0)``; ties go to the smaller raw distance.
     """
     s = seg[:, :, None]  # (B, C, 1, 3, 2)
-    px = grid[None, None, :, 0]
-    py = grid[None, None, :, 1]
+    g = grid[:, None] if grid.dim() == 3 else grid[None, None]
+    px = g[..., 0]
+    py = g[..., 1]
     d2, t = _candidates_d2(s[..., 0, 0], s[..., 0, 1], s[..., 1, 0], s[..., 1, 1],
                            s[..., 2, 0], s[..., 2, 1], px, py)  # (B, C, P)
     score = torch.sqrt(d2) - strokes[:, :, None]
@@ -159,11 +175,12 @@ def _numba_solver():
 
 def _closest_numba(fn, seg, strokes, valid, grid):
     B, C = seg.shape[:2]
-    P = grid.shape[0]
+    P = grid.shape[-2]
     s = seg.detach().to(torch.float64).contiguous().numpy()
     st = strokes.detach().to(torch.float64).contiguous().numpy()
     va = valid.contiguous().numpy()
-    g = grid.detach().to(torch.float64).contiguous().numpy()
+    g = grid.detach().to(torch.float64)
+    g = (g if g.dim() == 3 else g[None]).contiguous().numpy()
     idx = torch.empty(B, P, dtype=torch.int64)
     t = torch.empty(B, P, dtype=torch.float64)
     fn(s, st, va, g, idx.numpy(), t.numpy())
@@ -201,8 +218,8 @@ def closest(seg, grid, strokes=None, valid=None, backend: str = "auto"):
                     raise
                 globals()["_compiled"] = False
         idx, t = [], []
-        for lo, hi in _chunks(grid.shape[0], B, C):
-            i_, t_ = _solve_min(seg, strokes, valid, grid[lo:hi])
+        for lo, hi in _chunks(grid.shape[-2], B, C):
+            i_, t_ = _solve_min(seg, strokes, valid, grid[..., lo:hi, :])
             idx.append(i_)
             t.append(t_)
         return torch.cat(idx, 1), torch.cat(t, 1)
@@ -212,7 +229,8 @@ def distance_field(seg, grid, strokes=None, valid=None, backend: str = "auto"):
     """Unsigned distance from each grid point to the union of curves, lifted by strokes.
 
     ``seg``: (B, C, 3, 2) control points (start, control, end), any units;
-    ``grid``: (P, 2) points in the same units; ``strokes``: (B, C) or None;
+    ``grid``: (P, 2) points in the same units, or (B, P, 2) points per sample;
+    ``strokes``: (B, C) or None;
     ``valid``: (B, C) bool mask of curves that exist (absent loops are masked).
     Returns (B, P): ``min_c max(|p - γ_c(t_c)| - s_c, 0)``, differentiable w.r.t. ``seg``
     and ``strokes`` (envelope theorem, see module doc).
@@ -223,7 +241,7 @@ def distance_field(seg, grid, strokes=None, valid=None, backend: str = "auto"):
     w = seg[bidx, idx]  # (B, P, 3, 2)
     tt = t[..., None]
     pt = (1 - tt) ** 2 * w[:, :, 0] + 2 * (1 - tt) * tt * w[:, :, 1] + tt ** 2 * w[:, :, 2]
-    diff = grid[None] - pt
+    diff = (grid if grid.dim() == 3 else grid[None]) - pt
     d2 = (diff * diff).sum(-1)
     # sqrt has no finite gradient at 0; the floor (1e-12 squared units) changes values by
     # at most 1e-6 units and only where a point lies on a curve.
@@ -236,9 +254,9 @@ def distance_field(seg, grid, strokes=None, valid=None, backend: str = "auto"):
 def naive_distance(seg, grid, strokes=None, valid=None):
     """Baseline: all candidates materialised, autograd through the root solver."""
     s = seg[:, :, None]
+    g = grid[:, None] if grid.dim() == 3 else grid[None, None]
     d2, _ = _candidates_d2(s[..., 0, 0], s[..., 0, 1], s[..., 1, 0], s[..., 1, 1],
-                           s[..., 2, 0], s[..., 2, 1], grid[None, None, :, 0],
-                           grid[None, None, :, 1])
+                           s[..., 2, 0], s[..., 2, 1], g[..., 0], g[..., 1])
     d = torch.sqrt(torch.clamp(d2, min=1e-12))
     if strokes is not None:
         d = torch.clamp(d - strokes[:, :, None], min=0.0)

@@ -63,15 +63,27 @@ def field_normals(d, res: int, eps: float = 1e-12):
     return torch.stack([gx / n, gy / n], -1)
 
 
-def alignment_loss(d_pred, d_true, res: int):
-    """``mean_x [ 1 − ⟨n_t(x), n_p(x)⟩² ]`` with ``n = ∇d/|∇d|`` by central differences.
+def alignment_loss(d_pred, d_true, res: int, region: str = "grid",
+                   band_px: float = BAND_PX):
+    """``mean_x [ w(x)·(1 − ⟨n_t(x), n_p(x)⟩²) ]`` with ``n = ∇d/|∇d|`` by central
+    differences.
 
     Sign-free (squared dot product): the normal alignment term of the paper (eq. 7).
+    ``region="grid"``: ``w = 1`` everywhere, as the paper writes it.  ``region="band"``:
+    ``w = o_t``, the true outline's occupancy (the surface term's band), so only normals
+    near the outline count; far from both shapes the two fields' gradients point to
+    different nearest parts for reasons that have nothing to do with the outline, and there
+    the whole-grid term is large, noisy and slows learning (docs/training.md).
     """
     n_p = field_normals(d_pred, res)
     n_t = field_normals(d_true, res)
     dot = (n_p * n_t).sum(-1)
-    return (1.0 - dot * dot).flatten(1).mean(1)
+    mis = (1.0 - dot * dot).flatten(1)
+    if region == "band":
+        mis = mis * occupancy(d_true.flatten(1), res, band_px)
+    elif region != "grid":
+        raise ValueError(f"alignment region {region!r}: 'grid' or 'band'")
+    return mis.mean(1)
 
 
 def template_weight(step: int, alpha: float = 10.0, hold: int = 1500, decay: float = 500.0):

@@ -38,6 +38,7 @@ class ModelConfig:
     templates: str = "letter"  # "letter" or "simple"
     coords: bool = False  # add x, y coordinate channels to the input (CoordConv)
     pool: str = "avg"  # "avg" (global average, as ResNet) or "flatten" (keeps the layout)
+    classifier: bool = True  # a small separate CNN that recognises the letter from the image
     placement: dict = field(default_factory=lambda: dict(PLACEMENT))
 
     def to_json(self) -> str:
@@ -49,6 +50,7 @@ class ModelConfig:
     def from_json(cls, s: str) -> "ModelConfig":
         d = json.loads(s)
         d["widths"], d["blocks"] = tuple(d["widths"]), tuple(d["blocks"])
+        d.setdefault("classifier", False)  # model files from before the classifier
         return cls(**d)
 
 
@@ -68,6 +70,26 @@ class Block(nn.Module):
         y = F.relu(self.b1(self.c1(x)))
         y = self.b2(self.c2(y))
         return F.relu(y + (x if self.skip is None else self.skip(x)))
+
+
+class LetterClassifier(nn.Module):
+    """Image → letter logits, from the image alone (the predictor's encoder sees the letter
+    as input, so it cannot be asked).  Four stride-2 conv layers on the raster pooled to
+    64², then 256 hidden units; trained with cross-entropy beside the predictor."""
+
+    def __init__(self, n_letters: int, res: int = 128):
+        super().__init__()
+        chans, layers, cin = (32, 64, 128, 128), [nn.AvgPool2d(2)], 1
+        for c in chans:
+            layers += [nn.Conv2d(cin, c, 3, 2, 1, bias=False), nn.BatchNorm2d(c), nn.ReLU()]
+            cin = c
+        self.features = nn.Sequential(*layers)
+        side = res // 32
+        self.fc = nn.Sequential(nn.Flatten(), nn.Linear(cin * side * side, 256), nn.ReLU(),
+                                nn.Linear(256, n_letters))
+
+    def forward(self, image):
+        return self.fc(self.features(image))
 
 
 def template_tensors(alphabet: str, kind: str, c_max: int, directory=None):
@@ -116,6 +138,7 @@ class GlyphNet(nn.Module):
         nn.init.zeros_(self.head_strokes.weight)
         nn.init.constant_(self.head_strokes.bias, -4.0)  # thin strokes at the start
         P, N, M = template_tensors(cfg.alphabet, cfg.templates, cfg.max_curves, template_dir)
+        self.classifier = LetterClassifier(L, cfg.res) if cfg.classifier else None
         self.register_buffer("tpl_points", P)
         self.register_buffer("tpl_next", N)
         self.register_buffer("tpl_mask", M)
@@ -144,8 +167,17 @@ class GlyphNet(nn.Module):
         strokes = torch.sigmoid(self.head_strokes(h)) * self.cfg.max_stroke
         nxt = self.tpl_next[letter]
         mask = self.tpl_mask[letter]
-        return {"points": points, "strokes": strokes, "mask": mask, "template": tpl,
-                "segments": segments_from_points(points, nxt), "next": nxt}
+        out = {"points": points, "strokes": strokes, "mask": mask, "template": tpl,
+               "segments": segments_from_points(points, nxt), "next": nxt}
+        if self.classifier is not None:
+            out["letter_logits"] = self.classifier(image)
+        return out
+
+    def recognise(self, image):
+        """(B, 1, R, R) ink in [0, 1] → letter probabilities (B, L)."""
+        if self.classifier is None:
+            raise ValueError("this model has no letter classifier; give the letter")
+        return torch.softmax(self.classifier(image), -1)
 
 
 def n_params(model: nn.Module) -> int:

@@ -1,10 +1,20 @@
-"""Test-time refinement: optimise predicted control points against the exact target field.
+"""Test-time refinement: optimise predicted control points against the exact target outline.
 
 Starting from the network's prediction, the control points of all glyphs of a font are
-optimised together (one batch) with the training losses (surface + 0.01·alignment;
-template term off, strokes at zero).  Topology and curve order are kept, so the
-correspondence across fonts that the network gives survives.  Coarse to fine: most steps
-on a 64² grid, the last on 128².
+optimised together (one batch) with the surface loss of training (template term off,
+strokes at zero).  Topology and curve order are kept, so the correspondence across fonts
+that the network gives survives.
+
+The surface loss is ``∫ δ(d_t) d_p² + ∫ δ(d_p) d_t²`` (paper eq. 5): the first integral
+runs along the true outline, the second along the predicted curves.  Training evaluates
+it on a grid with a smoothed δ of 2 px; here, where we have the true outline itself, we
+evaluate it by quadrature on the curves: ``truth_samples`` points per glyph by arc length
+on the true outline (distance to the predicted curves by the analytic kernel), and
+``curve_samples`` points per predicted curve, weighted by their share of its arc length
+(distance to the true outline by the same kernel).  That is the same loss without the
+band's blur, ~20× cheaper than a 128² grid, and it reaches curves that have strayed further
+than the band from the outline, which on the grid get no gradient (docs/accuracy.md).
+Optionally the normal-alignment term on the same samples.
 """
 from __future__ import annotations
 
@@ -13,20 +23,107 @@ from dataclasses import dataclass
 import numpy as np
 import torch
 
-from . import losses
 from .curves import CurveSet, segments_from_points
-from .fields import distance_field, outline_field
-from .frame import pixel_grid
+from .fields import closest, distance_field
+from .outline import sample_segments
 
 
 @dataclass
 class RefineConfig:
-    steps: int = 40  # total optimisation steps
-    fine_steps: int = 10  # of which on the fine grid
-    coarse_res: int = 64
-    fine_res: int = 128
-    lr: float = 2e-3  # Adam, canvas units
-    align_weight: float = 0.01
+    steps: int = 150  # Adam steps
+    lr: float = 3e-3  # canvas units (0.4 px at 128²), decayed linearly to lr/20
+    truth_samples: int = 512  # per glyph, by arc length on the true outline
+    curve_samples: int = 12  # per predicted curve, uniform in t, weighted by arc length
+    power: float = 2.0  # 2: squared distances (the paper's surface loss); 1: distances
+    align_weight: float = 0.0  # 1 − ⟨n_t, n_p⟩² on the samples
+
+
+def _pad_targets(outlines) -> tuple[torch.Tensor, torch.Tensor]:
+    n = max(len(o.segments) for o in outlines)
+    seg = np.zeros((len(outlines), n, 3, 2))
+    valid = np.zeros((len(outlines), n), bool)
+    for i, o in enumerate(outlines):
+        k = len(o.segments)
+        seg[i, :k] = o.segments
+        valid[i, :k] = True
+        if k < n:  # pad with a copy of a real segment: never wins, never hurts
+            seg[i, k:] = o.segments[0]
+    return torch.tensor(seg), torch.tensor(valid)
+
+
+def _quad(seg, t):
+    """Points and derivatives of segments (..., C, 3, 2) at t (K,) → (..., C, K, 2) each."""
+    a, b, c = seg[..., 0, None, :], seg[..., 1, None, :], seg[..., 2, None, :]
+    tt = t[:, None]
+    p = (1 - tt) ** 2 * a + 2 * (1 - tt) * tt * b + tt ** 2 * c
+    dp = 2 * (1 - tt) * (b - a) + 2 * tt * (c - b)
+    return p, dp
+
+
+def _normals_at(seg, idx, t):
+    """Unit normals of segments (B, C, 3, 2) at winner idx (B, P) and t (B, P)."""
+    bidx = torch.arange(seg.shape[0])[:, None]
+    w = seg[bidx, idx]
+    tt = t[..., None]
+    d = 2 * (1 - tt) * (w[:, :, 1] - w[:, :, 0]) + 2 * tt * (w[:, :, 2] - w[:, :, 1])
+    n = torch.stack([-d[..., 1], d[..., 0]], -1)
+    return n / n.norm(dim=-1, keepdim=True).clamp(min=1e-9)
+
+
+def refine_points(points, nxt, mask, outlines, cfg: RefineConfig | None = None):
+    """Core: ``points`` (B, C, 2, 2), ``nxt``/``mask`` (B, C) → refined points (numpy)."""
+    cfg = cfg or RefineConfig()
+    dt = torch.float64
+    p = torch.tensor(points, dtype=dt, requires_grad=True)
+    nxt_t, mask_t = torch.as_tensor(nxt), torch.as_tensor(mask)
+    if cfg.steps <= 0:
+        return p.detach().numpy()
+    tseg, tvalid = _pad_targets(outlines)
+    truth = torch.tensor(np.stack([sample_segments(o.segments, cfg.truth_samples)
+                                   for o in outlines]), dtype=dt)  # (B, T, 2)
+    truth_n = None
+    if cfg.align_weight:
+        i_, t_ = closest(tseg, truth, valid=tvalid)
+        truth_n = _normals_at(tseg, i_, t_)
+    K = cfg.curve_samples
+    tk = (torch.arange(K, dtype=dt) + 0.5) / K
+    opt = torch.optim.Adam([p], lr=cfg.lr)
+    B, C = mask_t.shape
+    m = mask_t.to(dt)
+    for step in range(cfg.steps):
+        for g in opt.param_groups:
+            g["lr"] = cfg.lr * (1.0 - 0.95 * step / max(cfg.steps - 1, 1))
+        seg = segments_from_points(p, nxt_t)  # (B, C, 3, 2)
+        # truth → curves: distance from true-outline samples to the predicted curves
+        d_tp = distance_field(seg, truth, valid=mask_t)  # (B, T)
+        # curves → truth: samples on each predicted curve, weighted by arc length
+        cp, dcp = _quad(seg, tk)  # (B, C, K, 2)
+        with torch.no_grad():
+            w = dcp.norm(dim=-1) * m[:, :, None]
+            w = w / w.sum((1, 2), keepdim=True).clamp(min=1e-12)
+        d_pt = distance_field(tseg, cp.reshape(B, C * K, 2), valid=tvalid).reshape(B, C, K)
+        if cfg.power == 2:
+            loss = (d_tp ** 2).mean(1) + (w * d_pt ** 2).sum((1, 2))
+        else:
+            loss = d_tp.mean(1) + (w * d_pt).sum((1, 2))
+        if cfg.align_weight:
+            bidx = torch.arange(B)[:, None]
+            with torch.no_grad():
+                ip, tp = closest(seg, truth, valid=mask_t)
+            wseg = seg[bidx, ip]
+            tt = tp[..., None]
+            der = 2 * (1 - tt) * (wseg[:, :, 1] - wseg[:, :, 0]) + 2 * tt * (
+                wseg[:, :, 2] - wseg[:, :, 1])
+            n_p = torch.stack([-der[..., 1], der[..., 0]], -1)
+            n_p = n_p / n_p.norm(dim=-1, keepdim=True).clamp(min=1e-9)
+            dot = (n_p * truth_n).sum(-1)
+            loss = loss + cfg.align_weight * (1 - dot * dot).mean(1)
+        opt.zero_grad(set_to_none=True)
+        loss.sum().backward()
+        with torch.no_grad():
+            p.grad[~mask_t] = 0
+        opt.step()
+    return p.detach().numpy()
 
 
 def refine(curves: list[CurveSet], outlines, cfg: RefineConfig | None = None) -> list[CurveSet]:
@@ -42,28 +139,8 @@ def refine(curves: list[CurveSet], outlines, cfg: RefineConfig | None = None) ->
     for i, cs in enumerate(curves):
         n = cs.topology.n_curves
         pts[i, :n] = cs.points
-        nx, m = cs.topology.padded(c_max)
-        nxt[i], mask[i] = nx, m
-    p = torch.tensor(pts, dtype=torch.float32, requires_grad=True)
-    nxt_t, mask_t = torch.tensor(nxt), torch.tensor(mask)
-    opt = torch.optim.Adam([p], lr=cfg.lr)
-    plan = [(cfg.coarse_res, cfg.steps - cfg.fine_steps), (cfg.fine_res, cfg.fine_steps)]
-    for res, n_steps in plan:
-        if n_steps <= 0:
-            continue
-        grid = torch.tensor(pixel_grid(res))
-        target = torch.stack([outline_field(o.segments, res).reshape(-1) / res
-                              for o in outlines]).float()
-        for _ in range(n_steps):
-            seg = segments_from_points(p, nxt_t)
-            d = distance_field(seg, grid, valid=mask_t)
-            loss = (losses.surface_loss(d, target, res)
-                    + cfg.align_weight * losses.alignment_loss(d, target, res)).sum()
-            opt.zero_grad(set_to_none=True)
-            loss.backward()
-            with torch.no_grad():
-                p.grad[~mask_t] = 0
-            opt.step()
-    out = p.detach().numpy().astype(np.float64)
+        nx, mk = cs.topology.padded(c_max)
+        nxt[i], mask[i] = nx, mk
+    out = refine_points(pts, nxt, mask, outlines, cfg)
     return [CurveSet(out[i, :cs.topology.n_curves], cs.topology, None, cs.transform,
                      cs.character, cs.template) for i, cs in enumerate(curves)]

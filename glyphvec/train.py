@@ -44,6 +44,8 @@ class TrainConfig:
     surface: bool = True
     alignment: bool = True
     align_weight: float = 0.01
+    align_region: str = "grid"  # "grid" (the paper's whole grid) or "band" (near the outline)
+    classify_weight: float = 0.01  # letter classifier cross-entropy (separate parameters)
     template_alpha: float = 10.0
     template_hold: int = 1500
     template_decay: float = 500.0
@@ -54,12 +56,23 @@ class TrainConfig:
     device: str = "auto"
     threads: int = 0  # torch threads (0: torch's default)
     time_limit_min: float = 0.0  # stop (with a checkpoint) after this many minutes; 0: none
+    lr_schedule: str = "constant"  # "constant" (the paper) or "cosine" (to lr/20 at `steps`)
     model: ModelConfig = field(default_factory=ModelConfig)
 
     def to_dict(self) -> dict:
         d = asdict(self)
         d["model"] = json.loads(self.model.to_json())
         return d
+
+
+def lr_at(cfg: TrainConfig, step: int) -> float:
+    """Learning rate at ``step``: constant, or cosine from ``lr`` down to ``lr/20``."""
+    if cfg.lr_schedule == "constant":
+        return cfg.lr
+    if cfg.lr_schedule != "cosine":
+        raise ValueError(f"lr schedule {cfg.lr_schedule!r}: 'constant' or 'cosine'")
+    f = min(step / max(cfg.steps, 1), 1.0)
+    return cfg.lr * (0.05 + 0.95 * 0.5 * (1 + math.cos(math.pi * f)))
 
 
 def pick_device(name: str = "auto") -> torch.device:
@@ -134,7 +147,7 @@ def compute_loss(out: dict, batch: dict, cfg: TrainConfig, step: int, grid: torc
             terms["surface"] = s.item()
             total = total + s
         if cfg.alignment:
-            a = losses.alignment_loss(d_pred, d_true, res).mean()
+            a = losses.alignment_loss(d_pred, d_true, res, cfg.align_region).mean()
             terms["alignment"] = a.item()
             total = total + cfg.align_weight * a
     w = losses.template_weight(step, cfg.template_alpha, cfg.template_hold, cfg.template_decay)
@@ -142,6 +155,11 @@ def compute_loss(out: dict, batch: dict, cfg: TrainConfig, step: int, grid: torc
     terms["template"] = t.item()
     terms["template_w"] = w
     total = total + w * t
+    if "letter_logits" in out:  # the classifier's parameters are its own: weight is cosmetic
+        ce = torch.nn.functional.cross_entropy(out["letter_logits"], batch["letter"])
+        terms["classify"] = ce.item()
+        terms["accuracy"] = (out["letter_logits"].argmax(1) == batch["letter"]).float().mean().item()
+        total = total + cfg.classify_weight * ce
     terms["loss"] = total.item()
     return total, terms
 
@@ -244,8 +262,8 @@ def load_checkpoint(run: Path, model, opt, batches: Batches, device) -> tuple[in
 
 # -- logs --------------------------------------------------------------------------------
 LOG_FIELDS = ["step", "time_s", "loss", "surface", "alignment", "chamfer", "template",
-              "template_w", "val_loss", "val_surface", "val_alignment", "val_chamfer",
-              "val_chamfer_px"]
+              "template_w", "classify", "accuracy", "val_loss", "val_surface", "val_alignment",
+              "val_chamfer", "val_chamfer_px", "val_accuracy"]
 
 
 def append_log(run: Path, row: dict):
@@ -307,7 +325,8 @@ def train(cfg: TrainConfig, resume: bool = False, progress: bool = True) -> dict
             torch.cuda.set_device(device)
         dist.init_process_group("nccl" if device.type == "cuda" else "gloo")
     if cfg.threads:
-        torch.set_num_threads(cfg.threads)
+        from .fields import set_threads
+        set_threads(cfg.threads)
     torch.manual_seed(cfg.seed)
     run = Path(cfg.out)
     if rank == 0:
@@ -362,6 +381,9 @@ def train(cfg: TrainConfig, resume: bool = False, progress: bool = True) -> dict
                     tqdm.write(f"time limit of {cfg.time_limit_min:g} min reached at step "
                                f"{step}; --resume continues", file=sys.stderr)
                 break
+            if cfg.lr_schedule == "cosine":
+                for g in opt.param_groups:
+                    g["lr"] = lr_at(cfg, step)
             b = {k: v.to(device) for k, v in batches.next().items()}
             out = model(b["image"], b["letter"])
             loss, terms = compute_loss(out, b, cfg, step, grid, res)

@@ -109,9 +109,9 @@ _worker: dict = {}
 
 
 def _init(opts):
-    import torch
     from .predict import Predictor
-    torch.set_num_threads(1)
+    from .fields import set_threads
+    set_threads(1)
     _worker["pred"] = Predictor(opts["model"], opts["device"])
     _worker["opts"] = opts
 

@@ -96,6 +96,25 @@ def test_gradcheck_float64(backend):
     assert torch.autograd.gradcheck(f, (seg, strokes), eps=1e-6, atol=1e-5)
 
 
+@pytest.mark.parametrize("backend", ["eager", "numba"])
+def test_points_per_sample_and_their_gradient(backend):
+    """A (B, P, 2) grid gives each sample its own query points (refinement's truth and
+    curve samples); the gradient w.r.t. the points is the unit vector away from the curve."""
+    torch.manual_seed(4)
+    seg = torch.rand(3, 6, 3, 2, dtype=torch.float64)
+    valid = torch.rand(3, 6) > 0.2
+    valid[:, 0] = True
+    pts = torch.rand(3, 50, 2, dtype=torch.float64, requires_grad=True)
+    d = fields.distance_field(seg, pts, valid=valid, backend=backend)
+    for b in range(3):
+        one = fields.distance_field(seg[b:b + 1], pts[b].detach(), valid=valid[b:b + 1],
+                                    backend=backend)
+        assert torch.allclose(d[b], one[0], atol=1e-9)
+    assert torch.allclose(d, fields.naive_distance(seg, pts.detach(), valid=valid), atol=1e-6)
+    f = lambda p: fields.distance_field(seg, p, valid=valid, backend=backend)  # noqa: E731
+    assert torch.autograd.gradcheck(f, (pts,), eps=1e-7, atol=1e-5)
+
+
 def test_envelope_gradient_matches_naive_autograd():
     torch.manual_seed(3)
     grid = torch.tensor(pixel_grid(32), dtype=torch.float64)

@@ -67,3 +67,26 @@ def test_stroke_lift_thickens():
     d0 = distance_field(seg, grid)
     d1 = distance_field(seg, grid, strokes=torch.tensor([[0.01]]))
     assert torch.allclose(d1, losses.stroke_lift(d0, 0.01))
+
+
+def test_band_alignment_counts_only_near_the_true_outline():
+    seg = torch.tensor([[[[0.2, 0.3], [0.5, 0.9], [0.8, 0.35]]]], dtype=torch.float64)
+    d = field_of(seg)
+    assert losses.alignment_loss(d, d, RES, "band").item() < 1e-9
+    vert = field_of(torch.tensor([[[[0.5, 0.1], [0.5, 0.5], [0.5, 0.9]]]], dtype=torch.float64))
+    horiz = field_of(torch.tensor([[[[0.1, 0.5], [0.5, 0.5], [0.9, 0.5]]]],
+                                  dtype=torch.float64))
+    grid_ = losses.alignment_loss(vert, horiz, RES, "grid").item()
+    band = losses.alignment_loss(vert, horiz, RES, "band").item()
+    # the band term is the grid term weighted by the truth's occupancy (≤ 1, zero far away)
+    assert 0 < band < grid_
+    o = losses.occupancy(horiz, RES)
+    n_p, n_t = losses.field_normals(vert, RES), losses.field_normals(horiz, RES)
+    dot = (n_p * n_t).sum(-1).flatten(1)
+    assert math.isclose(band, ((1 - dot * dot) * o).mean().item(), rel_tol=1e-9)
+    try:
+        losses.alignment_loss(vert, horiz, RES, "everywhere")
+    except ValueError as e:
+        assert "everywhere" in str(e)
+    else:
+        raise AssertionError("unknown region accepted")

@@ -28,3 +28,26 @@ def test_weights_round_trip_and_refuse_foreign_files(tmp_path):
     junk.write_bytes(b"\x08\x00\x00\x00\x00\x00\x00\x00{}      ")
     with pytest.raises(GlyphvecError):
         load_weights(junk)
+
+
+def test_letter_classifier_sees_only_the_image():
+    torch.manual_seed(0)
+    m = GlyphNet(ModelConfig(widths=(8, 16), blocks=(1, 1))).eval()
+    x = torch.rand(2, 1, 128, 128)
+    a = m(x, torch.tensor([0, 1]))["letter_logits"]
+    b = m(x, torch.tensor([5, 7]))["letter_logits"]
+    assert a.shape == (2, 26) and torch.equal(a, b)  # the given letter does not leak in
+    p = m.recognise(x)
+    assert torch.allclose(p.sum(1), torch.ones(2)) and (p >= 0).all()
+    plain = GlyphNet(ModelConfig(widths=(8, 16), blocks=(1, 1), classifier=False))
+    assert "letter_logits" not in plain(x, torch.tensor([0, 1]))
+    with pytest.raises(ValueError):
+        plain.recognise(x)
+
+
+def test_model_files_from_before_the_classifier_still_load(tmp_path):
+    import json
+    cfg = ModelConfig(widths=(8, 16), blocks=(1, 1), classifier=False)
+    d = json.loads(cfg.to_json())
+    del d["classifier"]
+    assert ModelConfig.from_json(json.dumps(d)) == cfg

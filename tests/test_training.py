@@ -249,3 +249,21 @@ def test_model_and_schedule_flags_reach_the_run(tiny_data, tmp_path):
     import csv
     w = [float(row["template_w"]) for row in csv.DictReader(open(out / "log.csv"))]
     assert w == [] or w[0] < 10
+
+
+def test_cosine_schedule_and_classifier_logged(tiny_data, tmp_path):
+    import csv
+    from glyphvec.train import TrainConfig, lr_at
+    c = TrainConfig(lr=1e-3, steps=100, lr_schedule="cosine")
+    assert lr_at(c, 0) == 1e-3 and abs(lr_at(c, 100) - 5e-5) < 1e-12
+    assert lr_at(c, 25) > lr_at(c, 50) > lr_at(c, 75) > lr_at(c, 100)
+    assert lr_at(TrainConfig(lr=1e-3), 50) == 1e-3
+    out = tmp_path / "cos"
+    r = _train(tiny_data, out, 3, "--lr-schedule", "cosine", "--align-region", "band")
+    assert r.exit_code == 0, r.output
+    cfg = json.loads((out / "config.json").read_text())
+    assert cfg["lr_schedule"] == "cosine" and cfg["align_region"] == "band"
+    assert cfg["model"]["classifier"] is True
+    rows = list(csv.DictReader(open(out / "log.csv")))
+    assert rows and float(rows[-1]["classify"]) > 0
+    assert 0 <= float(rows[-1]["accuracy"]) <= 1
