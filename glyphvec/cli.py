@@ -347,9 +347,12 @@ def train(data, out, steps, batch, lr, loss, no_surface, no_alignment, templates
 @click.option("--invert/--no-invert", default=None, help="Image polarity (default: detect).")
 @click.option("--force", is_flag=True, help="Overwrite existing outputs.")
 @click.option("--jobs", default=1, show_default=True, help="Worker processes (one model each).")
+@click.option("--refine-steps", default=None, type=click.IntRange(min=0),
+              help="Refinement steps against the exact outline (default: 150).")
+@click.option("--no-refine", is_flag=True, help="The raw network output (--refine-steps 0).")
 @handle_errors
 def vectorize(inputs, out, letters, letter, model, device, font_number, location, invert,
-              force, jobs):
+              force, jobs, refine_steps, no_refine):
     """Vectorise fonts, folders of fonts, or glyph images."""
     from .fonts import parse_location
     from .vectorize import classify_inputs, run_batch
@@ -359,7 +362,8 @@ def vectorize(inputs, out, letters, letter, model, device, font_number, location
         fail(f"{', '.join(map(str, inputs))}: no fonts or images found")
     opts = {"out": out, "letters": parse_letters(letters) if letters else None,
             "letter": letter, "model": model, "device": device, "font_number": font_number,
-            "location": parse_location(location), "invert": invert, "force": force}
+            "location": parse_location(location), "invert": invert, "force": force,
+            "refine_steps": 0 if no_refine else refine_steps}
     from tqdm import tqdm
     n_ok, n_glyphs, failures = 0, 0, []
     bar = tqdm(total=len(items), unit="input", file=sys.stderr, desc="vectorize",
@@ -400,8 +404,11 @@ def vectorize(inputs, out, letters, letter, model, device, font_number, location
               help="Also write mean and per-letter tables as markdown.")
 @click.option("--device", default="auto", show_default=True)
 @handle_errors
+@click.option("--refine-steps", default=None, type=click.IntRange(min=0),
+              help="Refinement steps, as vectorize (default: 150).")
+@click.option("--no-refine", is_flag=True, help="Score the raw network output.")
 def eval_cmd(fonts, model, against, letters, split, data, cls, limit, json_out, md_out,
-             device):
+             device, refine_steps, no_refine):
     """Score vectorisation against the fonts' own outlines (DESIGN.md §3)."""
     import numpy as np
     from .evaluate import evaluate, print_table
@@ -420,7 +427,7 @@ def eval_cmd(fonts, model, against, letters, split, data, cls, limit, json_out, 
     if limit and len(items) > limit:  # evenly spaced, so a limit still spans the list
         items = [items[int(i)] for i in np.linspace(0, len(items) - 1, limit)]
     res = evaluate(items, model, against, parse_letters(letters) if letters else None, device,
-                   log=log)
+                   log=log, refine_steps=0 if no_refine else refine_steps)
     print_table(res)
     from .io import atomic_write_text
     if json_out:

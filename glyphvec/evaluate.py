@@ -28,7 +28,8 @@ def _ufo_outlines(path: Path) -> dict[str, object]:
     return out
 
 
-def evaluate(items, model=None, against=None, letters=None, device="auto", log=print) -> dict:
+def evaluate(items, model=None, against=None, letters=None, device="auto", log=print,
+             refine_steps: int | None = None) -> dict:
     """``items``: (path, face index, location, class).  Returns per-glyph/font/mean scores."""
     pred = None
     ufo = _ufo_outlines(Path(against)) if against else None
@@ -37,7 +38,7 @@ def evaluate(items, model=None, against=None, letters=None, device="auto", log=p
         pred = Predictor(model, device)
     alphabet = letters or (pred.alphabet if pred else "ABCDEFGHIJKLMNOPQRSTUVWXYZ")
     fonts, failed, per_letter = [], [], {}
-    t_pred = 0.0
+    t_pred = t_refine = 0.0
     n_pred = 0
     for path, fi, loc, cls in items:
         try:
@@ -61,6 +62,10 @@ def evaluate(items, model=None, against=None, letters=None, device="auto", log=p
                                  [s.transform for s in samples])
             t_pred += time.perf_counter() - t0
             n_pred += len(samples)
+            from .vectorize import refined
+            t0 = time.perf_counter()
+            curves = refined(curves, [s.outline for s in samples], refine_steps)
+            t_refine += time.perf_counter() - t0
             outs = [cs.outline("canvas") for cs in curves]
         else:
             outs = []
@@ -90,6 +95,8 @@ def evaluate(items, model=None, against=None, letters=None, device="auto", log=p
                             "iou": float(np.mean([g["iou"] for g in v])), "n": len(v)}
                        for ch, v in sorted(per_letter.items())},
         "ms_per_glyph": (1000 * t_pred / n_pred) if n_pred else None,
+        "refine_s_per_font": (t_refine / len(fonts)) if n_pred and fonts else None,
+        "refine_steps": refine_steps,
     }
 
 
@@ -111,7 +118,9 @@ def markdown(res: dict, title: str) -> str:
              f"{m['fonts']} faces, {m['glyphs']} glyphs: mean Chamfer "
              f"**{m['chamfer_px']:.3f} px**, mean IoU **{m['iou']:.4f}**"
              + (f"; network {res['ms_per_glyph']:.2f} ms per glyph" if res.get("ms_per_glyph")
-                else ""), "",
+                else "")
+             + (f"; refinement {res['refine_s_per_font']:.2f} s per font"
+                if res.get("refine_s_per_font") else ""), "",
              "| letter | Chamfer px | IoU | glyphs |", "| --- | --- | --- | --- |"]
     for ch, v in res["per_letter"].items():
         lines.append(f"| {ch} | {v['chamfer_px']:.3f} | {v['iou']:.4f} | {v['n']} |")

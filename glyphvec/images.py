@@ -34,6 +34,7 @@ class ImageSample:
     transform: Transform  # image pixels → canvas
     size: tuple[int, int]  # (width, height) of the source image
     inverted: bool
+    full: np.ndarray | None = None  # (H, W) ink of the source image, for the refine target
 
     @property
     def raster(self) -> np.ndarray:
@@ -131,4 +132,4 @@ def load_image(path, res: int = 128, invert: bool | None = None) -> ImageSample:
     out = img.resize((res, res), Image.Resampling.BOX if (x1 - x0) > res else
                      Image.Resampling.BICUBIC, box=box)
     arr = np.clip(np.asarray(out, dtype=np.float32), 0.0, 1.0)
-    return ImageSample(str(path), arr, t, (w, h), inverted)
+    return ImageSample(str(path), arr, t, (w, h), inverted, ink)

@@ -19,8 +19,16 @@ def char_file(ch: str) -> str:
     return ch if ch.isascii() and ch.isalnum() else f"U+{ord(ch):04X}"
 
 
+def refined(curves, targets, steps: int | None):
+    """The curves refined against their targets (canvas outlines); ``steps=0``: as given."""
+    from .refine import RefineConfig, refine
+    cfg = RefineConfig() if steps is None else RefineConfig(steps=steps)
+    return refine(curves, targets, cfg) if cfg.steps > 0 else curves
+
+
 def vectorize_font(pred, path: Path, out: Path, letters: str, force: bool,
-                   font_number: int = 0, location=None, log=print) -> dict:
+                   font_number: int = 0, location=None, log=print,
+                   refine_steps: int | None = None) -> dict:
     """Vectorise one font; returns {"glyphs": n, "failed": [messages]}."""
     src = FontSource(path, font_number, location)
     stem = path.stem if not font_number else f"{path.stem}-{font_number}"
@@ -43,6 +51,7 @@ def vectorize_font(pred, path: Path, out: Path, letters: str, force: bool,
         raise GlyphvecError("no glyph of the requested letters could be vectorised", path)
     curves = pred.curves([s.raster for s in samples], [s.char for s in samples],
                          [s.transform for s in samples])
+    curves = refined(curves, [s.outline for s in samples], refine_steps)
     info = src.info
     glyphs = [(s.char, cs.outline("source"), s.advance) for s, cs in zip(samples, curves)]
     write_ufo(build_ufo(glyphs, info), ufo_path, overwrite=force)
@@ -68,7 +77,7 @@ def letter_for_image(path: Path, letter: str | None) -> str:
 
 
 def vectorize_image(pred, path: Path, out: Path, letter: str | None, force: bool,
-                    invert=None) -> dict:
+                    invert=None, refine_steps: int | None = None) -> dict:
     ch = letter_for_image(path, letter)
     if not pred.has(ch):
         raise GlyphvecError(f"the model has no template for {ch!r}", path)
@@ -77,6 +86,9 @@ def vectorize_image(pred, path: Path, out: Path, letter: str | None, force: bool
         raise GlyphvecError(f"output {svg_path} exists (use --force to overwrite)", path)
     s = load_image(path, invert=invert)
     cs = pred.curves([s.ink], [ch], [s.transform])[0]
+    if refine_steps != 0:
+        from .trace import iso_outline
+        cs = refined([cs], [iso_outline(s.full, s.transform)], refine_steps)[0]
     outline = cs.outline("source")  # image pixels, y down
     write_svg(svg_path, glyph_svg(outline, image_size=s.size))
     d = cs.to_json()
@@ -108,10 +120,11 @@ def classify_inputs(paths) -> list[tuple[str, Path]]:
 _worker: dict = {}
 
 
-def _init(opts):
+def _init(opts, worker: bool = True):
     from .predict import Predictor
-    from .fields import set_threads
-    set_threads(1)
+    if worker:  # one thread per worker process; the main process keeps torch's default
+        from .fields import set_threads
+        set_threads(1)
     _worker["pred"] = Predictor(opts["model"], opts["device"])
     _worker["opts"] = opts
 
@@ -122,10 +135,11 @@ def _one(item):
     try:
         if kind == "font":
             r = vectorize_font(pred, path, Path(o["out"]), o["letters"] or pred.alphabet,
-                               o["force"], o["font_number"], o["location"] or None)
+                               o["force"], o["font_number"], o["location"] or None,
+                               refine_steps=o.get("refine_steps"))
         else:
             r = vectorize_image(pred, path, Path(o["out"]), o["letter"], o["force"],
-                                o["invert"])
+                                o["invert"], refine_steps=o.get("refine_steps"))
         return path, r, None
     except GlyphvecError as e:
         return path, None, str(e)
@@ -137,11 +151,11 @@ def run_batch(items, opts: dict, jobs: int = 1):
     The model is loaded once per process (before any input is read, so a missing model
     is one error, not one per input)."""
     if jobs <= 1 or len(items) <= 1:
-        _init(opts)
+        _init(opts, worker=False)
         for it in items:
             yield _one(it)
         return
     import multiprocessing as mp
-    _init(opts)  # fail early, in this process, if the model cannot be loaded
+    _init(opts, worker=False)  # fail early, in this process, if the model cannot be loaded
     with mp.get_context("spawn").Pool(jobs, initializer=_init, initargs=(opts,)) as pool:
         yield from pool.imap(_one, items)

@@ -16,3 +16,21 @@ def test_refine_moves_template_curves_onto_the_glyph(quad_font):
     assert out.topology == start.topology  # topology and curve order kept
     assert after < 0.5 and after < 0.2 * before, (before, after)
     assert np.isfinite(out.points).all()
+
+
+def test_iso_outline_of_a_grey_image_is_sub_pixel(quad_font):
+    """The 0.5 iso-contour of an anti-aliased render lies on the true outline to a small
+    fraction of a pixel; thresholding the same render is off by about half a pixel."""
+    from glyphvec.frame import Transform
+    from glyphvec.raster import coverage
+    from glyphvec.trace import iso_outline
+    s = sample_glyph(FontSource(quad_font).glyph("D"))
+    res = 128
+    ink = coverage(s.outline, res)  # anti-aliased, canvas placement
+    px = Transform(1.0 / res, 1.0 / res, 0.0, 0.0)  # image pixels → canvas
+    iso = iso_outline(ink, px)
+    assert len(iso.contours) == 2  # outer contour and counter
+    assert chamfer_px(s.outline, iso) < 0.15
+    mask = (ink >= 0.5).astype(float)
+    assert chamfer_px(s.outline, iso_outline(mask, px)) > 2 * chamfer_px(s.outline, iso)
+

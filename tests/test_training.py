@@ -267,3 +267,53 @@ def test_cosine_schedule_and_classifier_logged(tiny_data, tmp_path):
     rows = list(csv.DictReader(open(out / "log.csv")))
     assert rows and float(rows[-1]["classify"]) > 0
     assert 0 <= float(rows[-1]["accuracy"]) <= 1
+
+
+def test_refinement_is_on_by_default_and_can_be_turned_off(tiny_model, quad_font, tmp_path):
+    from glyphvec.fonts import FontSource
+    from glyphvec.metrics import chamfer_px
+    from glyphvec.outline import Outline
+    from glyphvec.sample import sample_glyph
+
+    def vec(out, *flags):
+        r = CliRunner().invoke(main, ["vectorize", str(quad_font), "-o", str(out), "--model",
+                                      str(tiny_model), "--letters", "D", *flags])
+        assert r.exit_code == 0, r.output
+        g = json.loads((out / "Quad-Regular" / "curves.json").read_text())["glyphs"][0]
+        loops = []
+        for lp in g["canvas"]:
+            p = np.array(lp).reshape(-1, 2, 2)
+            ends = np.roll(p[:, 0], -1, axis=0)
+            loops.append(np.concatenate([p, ends[:, None]], 1))
+        return g, Outline(loops)
+    truth = sample_glyph(FontSource(quad_font).glyph("D")).outline
+    raw_doc, raw = vec(tmp_path / "raw", "--no-refine")
+    ref_doc, ref = vec(tmp_path / "ref")
+    few_doc, few = vec(tmp_path / "few", "--refine-steps", "10")
+    e_raw, e_ref, e_few = (chamfer_px(truth, o) for o in (raw, ref, few))
+    assert ref_doc["loop_sizes"] == raw_doc["loop_sizes"]
+    assert e_ref < 0.5 and e_ref < e_few < e_raw, (e_raw, e_few, e_ref)
+    # eval refines the same way unless told not to
+    r = CliRunner().invoke(main, ["eval", str(quad_font), "--model", str(tiny_model),
+                                  "--letters", "D", "--json", str(tmp_path / "e.json")])
+    assert r.exit_code == 0, r.output
+    e = json.loads((tmp_path / "e.json").read_text())
+    assert abs(e["mean"]["chamfer_px"] - e_ref) < 0.05 and e["refine_s_per_font"] > 0
+
+
+def test_image_refinement_follows_the_grey_edge(tiny_model, tmp_path):
+    """A grey (anti-aliased) box image: refined curves land on its edge in image pixels."""
+    from PIL import Image, ImageDraw
+    big = Image.new("L", (800, 640), 255)
+    ImageDraw.Draw(big).rectangle([240, 120, 479, 519], fill=0)  # x 240..480, y 120..520
+    big.resize((200, 160), Image.Resampling.BOX).save(tmp_path / "D.png")  # edges at .0/.5
+    out = tmp_path / "o"
+    r = CliRunner().invoke(main, ["vectorize", str(tmp_path / "D.png"), "-o", str(out),
+                                  "--model", str(tiny_model)])
+    assert r.exit_code == 0, r.output
+    g = json.loads((out / "D.json").read_text())["glyphs"][0]
+    outer = np.array(g["pixels"][0])[0::2]  # on-curve points of the outer loop
+    # every on-curve point lies on the box's boundary x∈{60,120} or y∈{30,130}
+    dx = np.minimum(abs(outer[:, 0] - 60), abs(outer[:, 0] - 120))
+    dy = np.minimum(abs(outer[:, 1] - 30), abs(outer[:, 1] - 130))
+    assert np.median(np.minimum(dx, dy)) < 0.5
