@@ -350,9 +350,11 @@ def train(data, out, steps, batch, lr, loss, no_surface, no_alignment, templates
 @click.option("--refine-steps", default=None, type=click.IntRange(min=0),
               help="Refinement steps against the exact outline (default: 150).")
 @click.option("--no-refine", is_flag=True, help="The raw network output (--refine-steps 0).")
+@click.option("--max-error", default=None, type=click.FloatRange(min=0.01),
+              help="Adaptive: split curves until each is within PX pixels (at 128²).")
 @handle_errors
 def vectorize(inputs, out, letters, letter, model, device, font_number, location, invert,
-              force, jobs, refine_steps, no_refine):
+              force, jobs, refine_steps, no_refine, max_error):
     """Vectorise fonts, folders of fonts, or glyph images."""
     from .fonts import parse_location
     from .vectorize import classify_inputs, run_batch
@@ -363,7 +365,9 @@ def vectorize(inputs, out, letters, letter, model, device, font_number, location
     opts = {"out": out, "letters": parse_letters(letters) if letters else None,
             "letter": letter, "model": model, "device": device, "font_number": font_number,
             "location": parse_location(location), "invert": invert, "force": force,
-            "refine_steps": 0 if no_refine else refine_steps}
+            "refine_steps": 0 if no_refine else refine_steps, "max_error": max_error}
+    if no_refine and max_error:
+        raise click.UsageError("--max-error refines; it cannot go with --no-refine")
     from tqdm import tqdm
     n_ok, n_glyphs, failures = 0, 0, []
     bar = tqdm(total=len(items), unit="input", file=sys.stderr, desc="vectorize",
@@ -407,8 +411,10 @@ def vectorize(inputs, out, letters, letter, model, device, font_number, location
 @click.option("--refine-steps", default=None, type=click.IntRange(min=0),
               help="Refinement steps, as vectorize (default: 150).")
 @click.option("--no-refine", is_flag=True, help="Score the raw network output.")
+@click.option("--max-error", default=None, type=click.FloatRange(min=0.01),
+              help="Adaptive, as vectorize.")
 def eval_cmd(fonts, model, against, letters, split, data, cls, limit, json_out, md_out,
-             device, refine_steps, no_refine):
+             device, refine_steps, no_refine, max_error):
     """Score vectorisation against the fonts' own outlines (DESIGN.md §3)."""
     import numpy as np
     from .evaluate import evaluate, print_table
@@ -427,7 +433,8 @@ def eval_cmd(fonts, model, against, letters, split, data, cls, limit, json_out, 
     if limit and len(items) > limit:  # evenly spaced, so a limit still spans the list
         items = [items[int(i)] for i in np.linspace(0, len(items) - 1, limit)]
     res = evaluate(items, model, against, parse_letters(letters) if letters else None, device,
-                   log=log, refine_steps=0 if no_refine else refine_steps)
+                   log=log, refine_steps=0 if no_refine else refine_steps,
+                   max_error=max_error)
     print_table(res)
     from .io import atomic_write_text
     if json_out:

@@ -72,11 +72,42 @@ class CurveSet:
     transform: Transform | None = None  # source → canvas, of the sample
     character: str | None = None
     template: str | None = None
+    origin: np.ndarray | None = None  # (C,) the template curve each curve descends from
 
     def __post_init__(self):
         self.points = np.asarray(self.points, dtype=np.float64).reshape(-1, 2, 2)
         if len(self.points) != self.topology.n_curves:
             raise ValueError(f"{len(self.points)} curves for topology {self.topology}")
+        if self.origin is None:
+            self.origin = np.arange(len(self.points))
+        self.origin = np.asarray(self.origin, dtype=np.int64)
+
+    def split(self, where: dict[int, float]) -> "CurveSet":
+        """Split curves ``{index: t}`` in two at ``t`` (de Casteljau); the halves keep the
+        curve's place in its loop and its ``origin``, so correspondence survives."""
+        nxt = self.topology.next_index()
+        pts, origin, sizes = [], [], []
+        base = 0
+        for n in self.topology.loop_sizes:
+            k = 0
+            for i in range(base, base + n):
+                p0, q = self.points[i]
+                p2 = self.points[nxt[i], 0]
+                if i in where:
+                    t = float(where[i])
+                    qa, qb = p0 + t * (q - p0), q + t * (p2 - q)
+                    mid = qa + t * (qb - qa)
+                    pts += [[p0, qa], [mid, qb]]
+                    origin += [self.origin[i]] * 2
+                    k += 2
+                else:
+                    pts.append([p0, q])
+                    origin.append(self.origin[i])
+                    k += 1
+            sizes.append(k)
+            base += n
+        return CurveSet(np.array(pts), Topology(tuple(sizes)), None, self.transform,
+                        self.character, self.template, np.array(origin))
 
     @property
     def segments(self) -> np.ndarray:
@@ -117,6 +148,7 @@ class CurveSet:
             "character": self.character,
             "template": self.template,
             "loop_sizes": list(self.topology.loop_sizes),
+            "origin": [int(o) for o in self.origin],
             "canvas": [_loop_points(lp) for lp in self.loops()],
         }
         if self.transform is not None:

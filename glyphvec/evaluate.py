@@ -29,7 +29,7 @@ def _ufo_outlines(path: Path) -> dict[str, object]:
 
 
 def evaluate(items, model=None, against=None, letters=None, device="auto", log=print,
-             refine_steps: int | None = None) -> dict:
+             refine_steps: int | None = None, max_error: float | None = None) -> dict:
     """``items``: (path, face index, location, class).  Returns per-glyph/font/mean scores."""
     pred = None
     ufo = _ufo_outlines(Path(against)) if against else None
@@ -39,6 +39,7 @@ def evaluate(items, model=None, against=None, letters=None, device="auto", log=p
     alphabet = letters or (pred.alphabet if pred else "ABCDEFGHIJKLMNOPQRSTUVWXYZ")
     fonts, failed, per_letter = [], [], {}
     t_pred = t_refine = 0.0
+    n_curves = 0
     n_pred = 0
     for path, fi, loc, cls in items:
         try:
@@ -64,9 +65,10 @@ def evaluate(items, model=None, against=None, letters=None, device="auto", log=p
             n_pred += len(samples)
             from .vectorize import refined
             t0 = time.perf_counter()
-            curves = refined(curves, [s.outline for s in samples], refine_steps)
+            curves = refined(curves, [s.outline for s in samples], refine_steps, max_error)
             t_refine += time.perf_counter() - t0
             outs = [cs.outline("canvas") for cs in curves]
+            n_curves += sum(cs.topology.n_curves for cs in curves)
         else:
             outs = []
             keep = []
@@ -97,6 +99,7 @@ def evaluate(items, model=None, against=None, letters=None, device="auto", log=p
         "ms_per_glyph": (1000 * t_pred / n_pred) if n_pred else None,
         "refine_s_per_font": (t_refine / len(fonts)) if n_pred and fonts else None,
         "refine_steps": refine_steps,
+        "curves_per_glyph": (n_curves / n_pred) if n_pred else None,
     }
 
 

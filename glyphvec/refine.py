@@ -31,10 +31,10 @@ from .outline import sample_segments
 @dataclass
 class RefineConfig:
     steps: int = 150  # Adam steps
-    lr: float = 3e-3  # canvas units (0.4 px at 128²), decayed linearly to lr/20
+    lr: float = 6e-3  # canvas units (0.8 px at 128²), decayed linearly to lr/20
     truth_samples: int = 512  # per glyph, by arc length on the true outline
     curve_samples: int = 12  # per predicted curve, uniform in t, weighted by arc length
-    power: float = 2.0  # 2: squared distances (the paper's surface loss); 1: distances
+    power: float = 1.0  # 1: distances (as the metric); 2: squared (the paper's surface loss)
     align_weight: float = 0.0  # 1 − ⟨n_t, n_p⟩² on the samples
 
 
@@ -143,4 +143,59 @@ def refine(curves: list[CurveSet], outlines, cfg: RefineConfig | None = None) ->
         nxt[i], mask[i] = nx, mk
     out = refine_points(pts, nxt, mask, outlines, cfg)
     return [CurveSet(out[i, :cs.topology.n_curves], cs.topology, None, cs.transform,
-                     cs.character, cs.template) for i, cs in enumerate(curves)]
+                     cs.character, cs.template, cs.origin) for i, cs in enumerate(curves)]
+
+
+def curve_errors(cs: CurveSet, truth, res: int = 128, samples: int = 32,
+                 truth_samples: int = 2000) -> tuple[np.ndarray, np.ndarray]:
+    """Per curve: its local error in pixels at ``res`` and the ``t`` where it is worst.
+
+    The local error of a curve is the largest of (a) the distance from its own samples to
+    the true outline and (b) the distance from the true-outline samples whose closest curve
+    it is: (a) catches a curve that strays, (b) a curve that cuts a corner."""
+    seg = torch.tensor(cs.segments)[None]
+    tseg = torch.tensor(truth.segments)[None]
+    tk = torch.linspace(0, 1, samples, dtype=torch.float64)
+    pts, _ = _quad(seg, tk)  # (1, C, K, 2)
+    C = seg.shape[1]
+    d_pt = distance_field(tseg, pts.reshape(1, -1, 2))[0].reshape(C, samples).numpy() * res
+    err = d_pt.max(1)
+    worst = tk.numpy()[d_pt.argmax(1)]
+    ts = torch.tensor(sample_segments(truth.segments, truth_samples))
+    idx, tt = closest(seg, ts)
+    d_tp = distance_field(seg, ts)[0].numpy() * res
+    idx, tt = idx[0].numpy(), tt[0].numpy()
+    for c in range(C):
+        sel = idx == c
+        if sel.any():
+            j = np.argmax(np.where(sel, d_tp, -1.0))
+            if d_tp[j] > err[c]:
+                err[c], worst[c] = d_tp[j], tt[j]
+    return err, worst
+
+
+def adaptive(curves: list[CurveSet], outlines, max_error_px: float,
+             cfg: RefineConfig | None = None, max_curves: int = 96,
+             rounds: int = 6) -> list[CurveSet]:
+    """Refine, then split every curve whose local error exceeds ``max_error_px`` at its
+    worst point and refine again, until all curves are within it, a glyph reaches
+    ``max_curves`` curves, or ``rounds`` rounds are done."""
+    cfg = cfg or RefineConfig()
+    again = RefineConfig(**{**cfg.__dict__, "steps": max(cfg.steps // 2, 1)})
+    cur = refine(curves, outlines, cfg)
+    for _ in range(rounds):
+        todo = []
+        for i, (cs, o) in enumerate(zip(cur, outlines)):
+            err, worst = curve_errors(cs, o)
+            bad = [c for c in np.argsort(-err) if err[c] > max_error_px]
+            room = max_curves - cs.topology.n_curves
+            bad = bad[:max(room, 0)]
+            if bad:
+                cur[i] = cs.split({int(c): float(np.clip(worst[c], 0.2, 0.8)) for c in bad})
+                todo.append(i)
+        if not todo:
+            break
+        done = refine([cur[i] for i in todo], [outlines[i] for i in todo], again)
+        for i, cs in zip(todo, done):
+            cur[i] = cs
+    return cur

@@ -19,16 +19,22 @@ def char_file(ch: str) -> str:
     return ch if ch.isascii() and ch.isalnum() else f"U+{ord(ch):04X}"
 
 
-def refined(curves, targets, steps: int | None):
-    """The curves refined against their targets (canvas outlines); ``steps=0``: as given."""
-    from .refine import RefineConfig, refine
+def refined(curves, targets, steps: int | None, max_error: float | None = None,
+            max_curves: int = 96):
+    """The curves refined against their targets (canvas outlines); ``steps=0``: as given.
+    With ``max_error`` (pixels at 128²), curves are split until each is within it."""
+    from .refine import RefineConfig, adaptive, refine
     cfg = RefineConfig() if steps is None else RefineConfig(steps=steps)
-    return refine(curves, targets, cfg) if cfg.steps > 0 else curves
+    if cfg.steps <= 0:
+        return curves
+    if max_error:
+        return adaptive(curves, targets, max_error, cfg, max_curves)
+    return refine(curves, targets, cfg)
 
 
 def vectorize_font(pred, path: Path, out: Path, letters: str, force: bool,
                    font_number: int = 0, location=None, log=print,
-                   refine_steps: int | None = None) -> dict:
+                   refine_steps: int | None = None, max_error: float | None = None) -> dict:
     """Vectorise one font; returns {"glyphs": n, "failed": [messages]}."""
     src = FontSource(path, font_number, location)
     stem = path.stem if not font_number else f"{path.stem}-{font_number}"
@@ -51,7 +57,7 @@ def vectorize_font(pred, path: Path, out: Path, letters: str, force: bool,
         raise GlyphvecError("no glyph of the requested letters could be vectorised", path)
     curves = pred.curves([s.raster for s in samples], [s.char for s in samples],
                          [s.transform for s in samples])
-    curves = refined(curves, [s.outline for s in samples], refine_steps)
+    curves = refined(curves, [s.outline for s in samples], refine_steps, max_error)
     info = src.info
     glyphs = [(s.char, cs.outline("source"), s.advance) for s, cs in zip(samples, curves)]
     write_ufo(build_ufo(glyphs, info), ufo_path, overwrite=force)
@@ -77,7 +83,8 @@ def letter_for_image(path: Path, letter: str | None) -> str:
 
 
 def vectorize_image(pred, path: Path, out: Path, letter: str | None, force: bool,
-                    invert=None, refine_steps: int | None = None) -> dict:
+                    invert=None, refine_steps: int | None = None,
+                    max_error: float | None = None) -> dict:
     ch = letter_for_image(path, letter)
     if not pred.has(ch):
         raise GlyphvecError(f"the model has no template for {ch!r}", path)
@@ -88,7 +95,7 @@ def vectorize_image(pred, path: Path, out: Path, letter: str | None, force: bool
     cs = pred.curves([s.ink], [ch], [s.transform])[0]
     if refine_steps != 0:
         from .trace import iso_outline
-        cs = refined([cs], [iso_outline(s.full, s.transform)], refine_steps)[0]
+        cs = refined([cs], [iso_outline(s.full, s.transform)], refine_steps, max_error)[0]
     outline = cs.outline("source")  # image pixels, y down
     write_svg(svg_path, glyph_svg(outline, image_size=s.size))
     d = cs.to_json()
@@ -136,10 +143,12 @@ def _one(item):
         if kind == "font":
             r = vectorize_font(pred, path, Path(o["out"]), o["letters"] or pred.alphabet,
                                o["force"], o["font_number"], o["location"] or None,
-                               refine_steps=o.get("refine_steps"))
+                               refine_steps=o.get("refine_steps"),
+                               max_error=o.get("max_error"))
         else:
             r = vectorize_image(pred, path, Path(o["out"]), o["letter"], o["force"],
-                                o["invert"], refine_steps=o.get("refine_steps"))
+                                o["invert"], refine_steps=o.get("refine_steps"),
+                                max_error=o.get("max_error"))
         return path, r, None
     except GlyphvecError as e:
         return path, None, str(e)

@@ -43,3 +43,18 @@ def test_json_has_canvas_and_source_points():
     assert d["loop_sizes"] == [15, 4] and len(d["canvas"][0]) == 30 and len(d["canvas"][1]) == 8
     c0, s0 = np.array(d["canvas"][0][0]), np.array(d["source"][0][0])
     assert np.allclose(t.apply(s0), c0, atol=1e-5)
+
+
+def test_split_keeps_the_geometry_and_the_origin():
+    from glyphvec.curves import CurveSet, Topology
+    from glyphvec.metrics import chamfer_px
+    rng = np.random.default_rng(0)
+    cs = CurveSet(rng.random((7, 2, 2)), Topology((4, 3)))
+    two = cs.split({1: 0.3, 4: 0.5, 6: 0.7})
+    assert two.topology.loop_sizes == (5, 5)
+    assert two.origin.tolist() == [0, 1, 1, 2, 3, 4, 4, 5, 6, 6]
+    # the same shape: every point of the halves lies on the original curves
+    assert chamfer_px(cs.outline(), two.outline()) < 1e-3
+    assert two.to_json()["origin"] == two.origin.tolist()
+    # splitting again keeps tracing back to the template curve
+    assert two.split({2: 0.5}).origin.tolist()[:4] == [0, 1, 1, 1]

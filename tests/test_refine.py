@@ -34,3 +34,20 @@ def test_iso_outline_of_a_grey_image_is_sub_pixel(quad_font):
     mask = (ink >= 0.5).astype(float)
     assert chamfer_px(s.outline, iso_outline(mask, px)) > 2 * chamfer_px(s.outline, iso)
 
+
+
+def test_adaptive_splits_until_within_the_tolerance(quad_font):
+    from glyphvec.refine import adaptive, curve_errors
+    s = sample_glyph(FontSource(quad_font).glyph("D"))
+    start = letter_templates()["D"].curves
+    plain = refine([start], [s.outline], RefineConfig(steps=100))[0]
+    ad = adaptive([start], [s.outline], 0.2, RefineConfig(steps=100), max_curves=60)[0]
+    err, _ = curve_errors(ad, s.outline)
+    assert ad.topology.n_curves > start.topology.n_curves
+    assert ad.topology.n_loops == start.topology.n_loops
+    assert err.max() <= 0.2 or ad.topology.n_curves >= 60 - 1
+    assert chamfer_px(s.outline, ad.outline()) < chamfer_px(s.outline, plain.outline())
+    assert set(ad.origin.tolist()) <= set(range(start.topology.n_curves))
+    # a budget caps the number of curves
+    capped = adaptive([start], [s.outline], 0.01, RefineConfig(steps=20), max_curves=22)[0]
+    assert capped.topology.n_curves <= 22

@@ -317,3 +317,20 @@ def test_image_refinement_follows_the_grey_edge(tiny_model, tmp_path):
     dx = np.minimum(abs(outer[:, 0] - 60), abs(outer[:, 0] - 120))
     dy = np.minimum(abs(outer[:, 1] - 30), abs(outer[:, 1] - 130))
     assert np.median(np.minimum(dx, dy)) < 0.5
+
+
+def test_vectorize_max_error_records_where_curves_come_from(tiny_model, quad_font, tmp_path):
+    import ufoLib2
+    out = tmp_path / "ad"
+    r = run("vectorize", quad_font, "-o", out, "--model", tiny_model, "--letters", "D",
+            "--max-error", "0.3", "--refine-steps", "40")
+    assert r.exit_code == 0, r.output
+    g = json.loads((out / "Quad-Regular" / "curves.json").read_text())["glyphs"][0]
+    n = sum(g["loop_sizes"])
+    assert n > 19 and len(g["origin"]) == n and max(g["origin"]) < 19
+    assert [len(lp) for lp in g["canvas"]] == [2 * k for k in g["loop_sizes"]]
+    ufo = ufoLib2.Font.open(out / "Quad-Regular.ufo", validate=True)
+    assert len(ufo["D"].contours) == 2
+    r = run("vectorize", quad_font, "-o", tmp_path / "x", "--model", tiny_model,
+            "--max-error", "0.3", "--no-refine")
+    assert r.exit_code == 2 and "--no-refine" in r.output
