@@ -352,12 +352,18 @@ def train(data, out, steps, batch, lr, loss, no_surface, no_alignment, templates
 @click.option("--no-refine", is_flag=True, help="The raw network output (--refine-steps 0).")
 @click.option("--max-error", default=None, type=click.FloatRange(min=0.01),
               help="Adaptive: split curves until each is within PX pixels (at 128²).")
+@click.option("--format", "formats", default="svg,ufo,json", show_default=True,
+              help="Any of svg,ufo,json,ttf,otf (images: svg and json).")
 @handle_errors
 def vectorize(inputs, out, letters, letter, model, device, font_number, location, invert,
-              force, jobs, refine_steps, no_refine, max_error):
+              force, jobs, refine_steps, no_refine, max_error, formats):
     """Vectorise fonts, folders of fonts, or glyph images."""
     from .fonts import parse_location
-    from .vectorize import classify_inputs, run_batch
+    from .vectorize import FORMATS, classify_inputs, run_batch
+    fmts = tuple(f.strip().lower() for f in formats.split(",") if f.strip())
+    bad = [f for f in fmts if f not in FORMATS]
+    if bad or not fmts:
+        raise click.UsageError(f"--format {formats!r}: choose from {','.join(FORMATS)}")
     check_out_dir(out)
     items = classify_inputs(inputs)
     if not items:
@@ -365,7 +371,8 @@ def vectorize(inputs, out, letters, letter, model, device, font_number, location
     opts = {"out": out, "letters": parse_letters(letters) if letters else None,
             "letter": letter, "model": model, "device": device, "font_number": font_number,
             "location": parse_location(location), "invert": invert, "force": force,
-            "refine_steps": 0 if no_refine else refine_steps, "max_error": max_error}
+            "refine_steps": 0 if no_refine else refine_steps, "max_error": max_error,
+            "formats": fmts}
     if no_refine and max_error:
         raise click.UsageError("--max-error refines; it cannot go with --no-refine")
     from tqdm import tqdm

@@ -15,6 +15,11 @@ from .images import IMAGE_SUFFIXES, load_image
 from .sample import sample_glyph
 
 
+#: What ``--format`` may name, and its default.
+FORMATS = ("svg", "ufo", "json", "ttf", "otf")
+DEFAULT_FORMATS = ("svg", "ufo", "json")
+
+
 def char_file(ch: str) -> str:
     return ch if ch.isascii() and ch.isalnum() else f"U+{ord(ch):04X}"
 
@@ -34,14 +39,16 @@ def refined(curves, targets, steps: int | None, max_error: float | None = None,
 
 def vectorize_font(pred, path: Path, out: Path, letters: str, force: bool,
                    font_number: int = 0, location=None, log=print,
-                   refine_steps: int | None = None, max_error: float | None = None) -> dict:
+                   refine_steps: int | None = None, max_error: float | None = None,
+                   formats=DEFAULT_FORMATS) -> dict:
     """Vectorise one font; returns {"glyphs": n, "failed": [messages]}."""
     src = FontSource(path, font_number, location)
     stem = path.stem if not font_number else f"{path.stem}-{font_number}"
     ufo_path, folder = out / f"{stem}.ufo", out / stem
-    if not force and (ufo_path.exists() or folder.exists()):
-        raise GlyphvecError(f"output {ufo_path} or {folder}/ exists (use --force to overwrite)",
-                            path)
+    fonts_out = {f: out / f"{stem}.{f}" for f in ("ttf", "otf") if f in formats}
+    for p in [ufo_path, folder, *fonts_out.values()]:
+        if not force and p.exists():
+            raise GlyphvecError(f"output {p} exists (use --force to overwrite)", path)
     samples, failed = [], []
     for ch in letters:
         if not pred.has(ch):
@@ -60,13 +67,20 @@ def vectorize_font(pred, path: Path, out: Path, letters: str, force: bool,
     curves = refined(curves, [s.outline for s in samples], refine_steps, max_error)
     info = src.info
     glyphs = [(s.char, cs.outline("source"), s.advance) for s, cs in zip(samples, curves)]
-    write_ufo(build_ufo(glyphs, info), ufo_path, overwrite=force)
-    for (ch, outline, adv) in glyphs:
-        write_svg(folder / "svg" / f"{char_file(ch)}.svg", glyph_svg(outline, info, adv))
+    if "ufo" in formats:
+        write_ufo(build_ufo(glyphs, info), ufo_path, overwrite=force)
+    if fonts_out:
+        from .fontfile import write_font
+        for fmt, p in fonts_out.items():
+            write_font(p, glyphs, info, fmt)
+    if "svg" in formats:
+        for (ch, outline, adv) in glyphs:
+            write_svg(folder / "svg" / f"{char_file(ch)}.svg", glyph_svg(outline, info, adv))
     doc = {"format": "glyphvec-curves/1", "font": str(path), "family": info.family,
            "style": info.style, "units_per_em": info.units_per_em, "model": str(pred.path),
            "glyphs": [dict(cs.to_json(), advance=s.advance) for s, cs in zip(samples, curves)]}
-    write_json(folder / "curves.json", doc)
+    if "json" in formats:
+        write_json(folder / "curves.json", doc)
     from .preview import tile_sheet
     tile_sheet(curves, folder / "preview.png", tile=160, cols=min(8, len(curves)),
                labels=[s.char for s in samples], rasters=[s.raster for s in samples])
@@ -84,7 +98,7 @@ def letter_for_image(path: Path, letter: str | None) -> str:
 
 def vectorize_image(pred, path: Path, out: Path, letter: str | None, force: bool,
                     invert=None, refine_steps: int | None = None,
-                    max_error: float | None = None) -> dict:
+                    max_error: float | None = None, formats=DEFAULT_FORMATS) -> dict:
     ch = letter_for_image(path, letter)
     if not pred.has(ch):
         raise GlyphvecError(f"the model has no template for {ch!r}", path)
@@ -97,12 +111,14 @@ def vectorize_image(pred, path: Path, out: Path, letter: str | None, force: bool
         from .trace import iso_outline
         cs = refined([cs], [iso_outline(s.full, s.transform)], refine_steps, max_error)[0]
     outline = cs.outline("source")  # image pixels, y down
-    write_svg(svg_path, glyph_svg(outline, image_size=s.size))
+    if "svg" in formats:
+        write_svg(svg_path, glyph_svg(outline, image_size=s.size))
     d = cs.to_json()
     d["pixels"] = d.pop("source")
-    write_json(json_path, {"format": "glyphvec-curves/1", "image": str(path),
-                           "size": list(s.size), "inverted": s.inverted,
-                           "model": str(pred.path), "glyphs": [d]})
+    if "json" in formats:
+        write_json(json_path, {"format": "glyphvec-curves/1", "image": str(path),
+                               "size": list(s.size), "inverted": s.inverted,
+                               "model": str(pred.path), "glyphs": [d]})
     return {"glyphs": 1, "failed": []}
 
 
@@ -144,11 +160,13 @@ def _one(item):
             r = vectorize_font(pred, path, Path(o["out"]), o["letters"] or pred.alphabet,
                                o["force"], o["font_number"], o["location"] or None,
                                refine_steps=o.get("refine_steps"),
-                               max_error=o.get("max_error"))
+                               max_error=o.get("max_error"),
+                               formats=o.get("formats", DEFAULT_FORMATS))
         else:
             r = vectorize_image(pred, path, Path(o["out"]), o["letter"], o["force"],
                                 o["invert"], refine_steps=o.get("refine_steps"),
-                                max_error=o.get("max_error"))
+                                max_error=o.get("max_error"),
+                                formats=o.get("formats", DEFAULT_FORMATS))
         return path, r, None
     except GlyphvecError as e:
         return path, None, str(e)

@@ -59,8 +59,17 @@ def test_ufo_round_trip_compiles_and_renders(tmp_path, quad_font, box_font):
             areas = contour_areas(g.contours)
             assert max(areas) > 0
             assert sum(1 for a in areas if a < 0) == len(areas) - 1
-        ttf = compileTTF(back, removeOverlaps=False, reverseDirection=False,
-                         convertCubics=False)
+        # ufo2ft's defaults (what `fontmake -u X.ufo -o ttf` uses) are right for our
+        # quadratic, PostScript-direction UFOs: cu2qu leaves qcurves alone and the contours
+        # are reversed into TrueType's clockwise order (docs/export.md)
+        ttf = compileTTF(back)
+        from fontTools.pens.areaPen import AreaPen
+        first = next(g for g in back if g.unicodes == [ord(chars[0])])
+        ap = AreaPen(ttf.getGlyphSet())
+        ttf.getGlyphSet()[ttf.getBestCmap()[ord(chars[0])]].draw(ap)
+        up = AreaPen()
+        first.draw(up)
+        assert ap.value == -up.value  # same area, opposite winding
         ttf_path = tmp_path / f"{path.stem}-rt.ttf"
         ttf.save(str(ttf_path))
         rt = FontSource(ttf_path)

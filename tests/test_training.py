@@ -334,3 +334,47 @@ def test_vectorize_max_error_records_where_curves_come_from(tiny_model, quad_fon
     r = run("vectorize", quad_font, "-o", tmp_path / "x", "--model", tiny_model,
             "--max-error", "0.3", "--no-refine")
     assert r.exit_code == 2 and "--no-refine" in r.output
+
+
+def test_font_files_out_pass_ots_render_like_the_ufo_and_are_reproducible(
+        tiny_model, quad_font, tmp_path, monkeypatch):
+    import ots
+    import ufoLib2
+    from fontTools.ttLib import TTFont
+    from glyphvec.fonts import FontSource
+    from glyphvec.metrics import iou
+    from glyphvec.outline import QuadSegmentPen
+    from glyphvec.sample import sample_glyph
+    monkeypatch.setenv("SOURCE_DATE_EPOCH", "1700000000")
+    outs = []
+    for k in range(2):
+        out = tmp_path / f"f{k}"
+        r = run("vectorize", quad_font, "-o", out, "--model", tiny_model, "--refine-steps", 20,
+                "--format", "ufo,ttf,otf,svg,json")
+        assert r.exit_code == 0, r.output
+        outs.append(out)
+    for fmt in ("ttf", "otf"):
+        a, b = (o / f"Quad-Regular.{fmt}" for o in outs)
+        assert a.read_bytes() == b.read_bytes()  # reproducible with SOURCE_DATE_EPOCH
+        res = ots.sanitize(str(a), str(tmp_path / f"clean.{fmt}"), capture_output=True)
+        assert res.returncode == 0, res.stderr
+        f = TTFont(str(a))
+        assert f.getBestCmap()[ord("D")] == "D" and f.getGlyphOrder()[0] == ".notdef"
+        assert f["hmtx"]["D"][0] == 800  # the source's advance width
+        assert ("glyf" in f) == (fmt == "ttf") and ("CFF " in f) == (fmt == "otf")
+        assert f["head"].created == f["head"].modified == 1700000000 + 2082844800  # seconds since 1904
+    # same bytes for the other outputs too (determinism, issue 6)
+    for rel in ("Quad-Regular/curves.json", "Quad-Regular/svg/D.svg",
+                "Quad-Regular.ufo/glyphs/D_.glif"):
+        assert (outs[0] / rel).read_bytes() == (outs[1] / rel).read_bytes(), rel
+    # the TTF's glyph, read back through FontSource (FreeType-compatible path), fills the
+    # same pixels as the UFO's
+    ufo = ufoLib2.Font.open(outs[0] / "Quad-Regular.ufo")
+    pen = QuadSegmentPen()
+    ufo["D"].draw(pen)
+    g = FontSource(outs[0] / "Quad-Regular.ttf").glyph("D")
+    s = sample_glyph(g)
+    assert iou(s.outline, pen.outline().transformed(s.transform)) > 0.98
+    r = run("vectorize", quad_font, "-o", tmp_path / "bad", "--model", tiny_model,
+            "--format", "svg,pdf")
+    assert r.exit_code == 2 and "pdf" in r.output
