@@ -454,5 +454,206 @@ def eval_cmd(fonts, model, against, letters, split, data, cls, limit, json_out, 
         sys.exit(1)
 
 
+# -- index / neighbors -------------------------------------------------------------------
+@main.command("index")
+@click.argument("inputs", nargs=-1, required=True, type=click.Path(path_type=Path))
+@click.option("-o", "--output", "out", required=True, type=click.Path(path_type=Path),
+              help="The index file (.gvidx).")
+@click.option("--add", is_flag=True, help="Extend an existing index.")
+@click.option("--force", is_flag=True, help="Replace an existing index.")
+@click.option("--letters", default=None, help="Characters (default: all the model has).")
+@click.option("--model", "model", default=None, type=click.Path(path_type=Path))
+@click.option("--device", default="auto", show_default=True)
+@click.option("--jobs", default=1, show_default=True, help="Worker processes.")
+@handle_errors
+def index_cmd(inputs, out, add, force, letters, model, device, jobs):
+    """Vectorise a font collection into a curve-space index (resumable)."""
+    from .library import build_index
+    partial = out.with_name(out.name + ".partial")
+    if out.exists() and not (add or force) and not partial.exists():
+        fail(f"{out}: exists (use --add to extend it or --force to replace it)")
+    if out.exists() and force and not add:
+        out.unlink()
+    from tqdm import tqdm
+    bar = tqdm(unit="face", file=sys.stderr, desc="index", disable=Ctx.quiet)
+    r = build_index(inputs, out, model, device, parse_letters(letters) if letters else None,
+                    add, jobs, progress=bar.update, log=log)
+    bar.close()
+    for msg in r["failed"]:
+        log(f"glyphvec: warning: {msg}")
+    log(f"indexed {r['glyphs']} glyphs from {r['faces']} faces into {out} "
+        f"({r['total']} glyphs in all)" + (f"; {len(r['failed'])} failed" if r["failed"] else ""))
+
+
+def _sheet(pred, lib, q, hits, out):
+    from .curves import CurveSet
+    from .preview import tile_sheet
+    from .sample import sample_glyph
+    tiles = [pred.curves([q.raster], [q.char], [q.transform])[0]]
+    rasters, labels = [q.raster], [f"query {q.label}"[:28]]
+    for row, dist in hits:
+        info = lib.describe(row)
+        ras = None
+        try:
+            from .fonts import FontSource
+            ras = sample_glyph(FontSource(info["file"], info["face_index"]).glyph(
+                info["character"])).raster
+        except Exception:  # a font that has moved since it was indexed: curves only
+            pass
+        tiles.append(CurveSet(lib.points(row), pred.topologies[info["character"]]))
+        rasters.append(ras)
+        labels.append(f"{info['family']} {info['style']} {dist:.3f}"[:28])
+    tile_sheet(tiles, out, tile=160, cols=min(len(tiles), 8), labels=labels, rasters=rasters)
+
+
+@main.command()
+@click.argument("query")
+@click.option("--index", "index_path", required=True, type=click.Path(path_type=Path))
+@click.option("-k", default=7, show_default=True, type=click.IntRange(min=1))
+@click.option("--letter", default=None, help="The letter (fonts; images are recognised).")
+@click.option("--model", "model", default=None, type=click.Path(path_type=Path))
+@click.option("--json", "as_json", is_flag=True, help="JSON on stdout.")
+@click.option("-o", "--output", "out", default=None, type=click.Path(path_type=Path),
+              help="A contact sheet PNG: the query, then its neighbours.")
+@handle_errors
+def neighbors(query, index_path, k, letter, model, as_json, out):
+    """The k nearest glyphs of the index to QUERY (an image, or a font with --letter)."""
+    from .apps import curves_of, load_query
+    from .library import Library
+    from .predict import Predictor
+    lib = Library.load(index_path)
+    pred = Predictor(model)
+    q = load_query(pred, query, letter, log=log)
+    cs = curves_of(pred, q)
+    hits = lib.search(q.char, cs.points, k)
+    if not hits:
+        fail(f"{index_path}: no {q.char!r} in the index")
+    rows = [dict(rank=i + 1, distance=round(d, 6), **lib.describe(r))
+            for i, (r, d) in enumerate(hits)]
+    if as_json:
+        click.echo(json.dumps({"query": str(query), "letter": q.char,
+                               "recognised": q.recognised, "neighbors": rows}, indent=1))
+    else:
+        for r in rows:
+            click.echo(f"{r['rank']:3d}  {r['distance']:.4f}  {r['family']} {r['style']}  "
+                       f"{r['file']}" + (f"#{r['face_index']}" if r["face_index"] else ""))
+    if out:
+        _sheet(pred, lib, q, hits, out)
+        log(f"wrote {out}")
+
+
+# -- interpolate / mix / repair ----------------------------------------------------------
+@main.command()
+@click.argument("a")
+@click.argument("b")
+@click.option("--index", "index_path", required=True, type=click.Path(path_type=Path))
+@click.option("--steps", default=8, show_default=True, type=click.IntRange(min=2))
+@click.option("--letter", default=None, help="Letter for font inputs (or FONT:A).")
+@click.option("--model", "model", default=None, type=click.Path(path_type=Path))
+@click.option("-o", "--output", "out", required=True, type=click.Path(path_type=Path))
+@click.option("--force", is_flag=True)
+@handle_errors
+def interpolate(a, b, index_path, steps, letter, model, out, force):
+    """A straight path in curve space from A to B, with the nearest real glyph at each step."""
+    from .apps import curves_of, interpolate_points, load_query
+    from .curves import CurveSet
+    from .export import glyph_svg, write_svg
+    from .library import Library
+    from .preview import filled_strip
+    from .predict import Predictor
+    from .sample import sample_glyph
+    check_out_dir(out)
+    lib = Library.load(index_path)
+    pred = Predictor(model)
+    qa, qb = load_query(pred, a, letter, log=log), load_query(pred, b, letter, log=log)
+    ta, tb = pred.topologies[qa.char], pred.topologies[qb.char]
+    if ta != tb:
+        fail(f"{a} ({qa.char}) and {b} ({qb.char}): their templates differ in topology "
+             f"({ta.loop_sizes} against {tb.loop_sizes}), no path between them")
+    pa, pb = curves_of(pred, qa).points, curves_of(pred, qb).points
+    frames = interpolate_points(pa, pb, steps)
+    names = [out / f"frame_{i:02d}.svg" for i in range(len(frames))] + [out / "strip.png"]
+    if not force and any(p.exists() for p in names):
+        fail(f"{out}: holds frames already (use --force to overwrite)")
+    outlines, rasters, labels = [], [], []
+    for i, p in enumerate(frames):
+        cs = CurveSet(p, ta)
+        o = cs.outline()
+        write_svg(names[i], glyph_svg(o.transformed(_canvas_px()), image_size=(512, 512)))
+        outlines.append(o)
+        ch = qa.char if i < len(frames) / 2 else qb.char
+        hit = lib.search(ch, p, 1)
+        if hit:
+            info = lib.describe(hit[0][0])
+            click.echo(f"step {i}: nearest {info['family']} {info['style']} {ch} "
+                       f"({hit[0][1]:.4f})  {info['file']}")
+            try:
+                from .fonts import FontSource
+                rasters.append(sample_glyph(FontSource(info["file"], info["face_index"])
+                                            .glyph(ch)).raster)
+            except Exception:
+                rasters.append(None)
+            labels.append(f"{info['family']}"[:24])
+        else:
+            rasters.append(None)
+            labels.append("")
+    filled_strip(outlines, names[-1], labels=labels, rasters=rasters)
+    log(f"wrote {len(frames)} frames and {names[-1]}")
+
+
+def _canvas_px():
+    from .frame import Transform
+    return Transform(512.0, 512.0, 0.0, 0.0)
+
+
+@main.command()
+@click.option("--style", "style", required=True, type=click.Path(path_type=Path),
+              help="The font whose outline is warped.")
+@click.option("--structure", required=True, type=click.Path(path_type=Path),
+              help="The font whose curves give the structure.")
+@click.option("--letter", required=True)
+@click.option("--model", "model", default=None, type=click.Path(path_type=Path))
+@click.option("--grid", "grid", multiple=True, type=click.Path(path_type=Path),
+              help="Fonts for a style × structure matrix PNG (repeat the option).")
+@click.option("-o", "--output", "out", required=True, type=click.Path(path_type=Path))
+@click.option("--force", is_flag=True)
+@handle_errors
+def mix(style, structure, letter, model, grid, out, force):
+    """Warp STYLE's outline of a letter onto STRUCTURE's curves (the paper's mixing)."""
+    from .apps import mix_glyphs
+    from .predict import Predictor
+    check_out_dir(out)
+    pred = Predictor(model)
+    r = mix_glyphs(pred, style, structure, letter, out, force, grid)
+    log(f"wrote {', '.join(str(p) for p in r)}")
+
+
+@main.command()
+@click.argument("images", nargs=-1, required=True, type=click.Path(path_type=Path))
+@click.option("-o", "--output", "out", required=True, type=click.Path(path_type=Path))
+@click.option("--letter", default=None, help="The letter (default: recognised).")
+@click.option("--model", "model", default=None, type=click.Path(path_type=Path))
+@click.option("--force", is_flag=True)
+@handle_errors
+def repair(images, out, letter, model, force):
+    """Vectorise noisy, broken or partly missing glyph images from the learned prior."""
+    from .apps import repair_image
+    from .errors import GlyphvecError
+    from .predict import Predictor
+    check_out_dir(out)
+    pred = Predictor(model)
+    failures = 0
+    for p in images:
+        try:
+            repair_image(pred, p, out, letter, force, log=log)
+        except (GlyphvecError, OSError, ValueError) as e:
+            failures += 1
+            click.echo(f"glyphvec: error: {e}", err=True)
+    log(f"repaired {len(images) - failures} of {len(images)} images"
+        + (f"; {failures} failed" if failures else ""))
+    if failures:
+        sys.exit(1)
+
+
 if __name__ == "__main__":  # pragma: no cover
     main()

@@ -50,9 +50,15 @@ def orient(outline: Outline, y_up: bool = True) -> Outline:
 
 
 # -- SVG ---------------------------------------------------------------------------------
+def _ntos(v: float) -> str:
+    """A coordinate in SVG: 1/100 unit, no exponent, no "-0"."""
+    t = f"{round(float(v), 2):.2f}".rstrip("0").rstrip(".")
+    return "0" if t in ("-0", "") else t
+
+
 def svg_path_d(drawable) -> str:
     from fontTools.pens.svgPathPen import SVGPathPen
-    pen = SVGPathPen(None, ntos=lambda v: f"{v:.6g}")
+    pen = SVGPathPen(None, ntos=_ntos)
     drawable.draw(pen)
     return pen.getCommands()
 

@@ -62,6 +62,20 @@ class Predictor:
                 out.append({"points": pts[j, :n], "strokes": st[j, :n]})
         return out
 
+    def recognise(self, rasters) -> list[tuple[str, float]]:
+        """The letter of each raster by the model's classifier, with its probability."""
+        from .errors import GlyphvecError
+        if self.model.classifier is None:
+            raise GlyphvecError("this model has no letter classifier; pass --letter",
+                                self.path)
+        torch = self.torch
+        r = np.stack([np.asarray(x, dtype=np.float32) / (255.0 if np.asarray(x).dtype ==
+                                                         np.uint8 else 1.0) for x in rasters])
+        with torch.no_grad():
+            p = self.model.recognise(torch.from_numpy(r)[:, None].to(self.device)).cpu()
+        conf, idx = p.max(1)
+        return [(self.alphabet[int(i)], float(c)) for i, c in zip(idx, conf)]
+
     def curves(self, rasters, letters, transforms) -> list[CurveSet]:
         res = self.predict(rasters, letters)
         return [CurveSet(r["points"], self.topologies[ch], r["strokes"], t, ch, ch)

@@ -42,11 +42,12 @@ def tile_sheet(tiles, out, tile: int = 192, cols: int = 8, labels=None, rasters=
         if rasters is not None and rasters[k] is not None:
             r = Image.fromarray(255 - (np.asarray(rasters[k]) * 0.35).astype(np.uint8))
             img.paste(r.resize((tile, tile)).convert("RGB"), (x0, y0))
-        else:
+        elif cs is not None:
             under = rasterize(cs, tile)
             img.paste(Image.fromarray(255 - (under * 0.25).astype(np.uint8)).convert("RGB"),
                       (x0, y0))
-        draw_curveset(d, cs, tile, x0, y0)
+        if cs is not None:
+            draw_curveset(d, cs, tile, x0, y0)
         d.rectangle([x0, y0, x0 + tile - 1, y0 + tile - 1], outline=(200, 200, 200))
         if labels:
             d.text((x0 + 4, y0 + tile + 2), labels[k], fill=(0, 0, 0))
@@ -57,3 +58,24 @@ def tile_sheet(tiles, out, tile: int = 192, cols: int = 8, labels=None, rasters=
 def template_sheet(templates, out, tile: int = 192):
     labels = [f"{t.name}  {'/'.join(map(str, t.topology.loop_sizes))}" for t in templates]
     tile_sheet([t.curves for t in templates], out, tile=tile, labels=labels)
+
+
+def filled_strip(outlines, out, tile: int = 160, labels=None, rasters=None):
+    """A row of filled renders (canvas outlines), optionally a row of rasters under it."""
+    from PIL import Image, ImageDraw
+    rows = 2 if rasters is not None else 1
+    img = Image.new("RGB", (len(outlines) * tile, rows * (tile + 16)), "white")
+    d = ImageDraw.Draw(img)
+    for k, o in enumerate(outlines):
+        x0 = k * tile
+        if o is not None:
+            r = rasterize(o, tile)
+            img.paste(Image.fromarray(255 - r).convert("RGB"), (x0, 0))
+        if labels:
+            d.text((x0 + 4, tile + 2), labels[k], fill=(0, 0, 0))
+        if rasters is not None and rasters[k] is not None:
+            r = Image.fromarray(255 - np.asarray(rasters[k], np.uint8)).resize((tile, tile))
+            img.paste(r.convert("RGB"), (x0, tile + 16))
+        d.rectangle([x0, 0, x0 + tile - 1, tile - 1], outline=(200, 200, 200))
+    with atomic_path(out, ".png") as tmp:
+        img.save(tmp, format="PNG")

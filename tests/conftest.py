@@ -246,3 +246,40 @@ def dejavu() -> Path:
         if f.name == "DejaVuSans.ttf":
             return f
     pytest.skip("DejaVu Sans is not installed")
+
+
+# -- a tiny dataset and a 2-step model, shared by the training and application tests --------
+def cli_run(*args):
+    from click.testing import CliRunner
+    from glyphvec.cli import main
+    return CliRunner().invoke(main, [str(a) for a in args], catch_exceptions=False)
+
+
+def tiny_train(data, out, steps, *extra):
+    return cli_run("-q", "train", "--data", data, "--out", out, "--steps", steps, "--batch", 4,
+                   "--ckpt-every", 2, "--val-every", 2, "--val-samples", 4, "--width", "8,16",
+                   *extra)
+
+
+TINY_LETTERS = "ABCDO"
+
+
+@pytest.fixture(scope="session")
+def tiny_data(tmp_path_factory, box_font, quad_font, cff_font, variable_font):
+    d = tmp_path_factory.mktemp("data") / "ds"
+    src = tmp_path_factory.mktemp("src")
+    for f in (box_font, quad_font, cff_font, variable_font):
+        (src / f.name).write_bytes(f.read_bytes())
+    r = cli_run("-q", "dataset", "build", src, "-o", d, "--letters", TINY_LETTERS,
+                "--field-res", "32")
+    assert r.exit_code == 0, r.output
+    return d
+
+
+@pytest.fixture(scope="session")
+def tiny_model(tiny_data, tmp_path_factory):
+    out = tmp_path_factory.mktemp("run")
+    assert tiny_train(tiny_data, out, 2).exit_code == 0
+    return out / "model.safetensors"
+
+

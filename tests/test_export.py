@@ -63,7 +63,6 @@ def test_ufo_round_trip_compiles_and_renders(tmp_path, quad_font, box_font):
         # quadratic, PostScript-direction UFOs: cu2qu leaves qcurves alone and the contours
         # are reversed into TrueType's clockwise order (docs/export.md)
         ttf = compileTTF(back)
-        from fontTools.pens.areaPen import AreaPen
         first = next(g for g in back if g.unicodes == [ord(chars[0])])
         ap = AreaPen(ttf.getGlyphSet())
         ttf.getGlyphSet()[ttf.getBestCmap()[ord(chars[0])]].draw(ap)

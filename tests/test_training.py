@@ -19,17 +19,6 @@ def run(*args):
     return CliRunner().invoke(main, [str(a) for a in args], catch_exceptions=False)
 
 
-@pytest.fixture(scope="module")
-def tiny_data(tmp_path_factory, box_font, quad_font, cff_font, variable_font):
-    d = tmp_path_factory.mktemp("data") / "ds"
-    src = tmp_path_factory.mktemp("src")
-    for f in (box_font, quad_font, cff_font, variable_font):
-        (src / f.name).write_bytes(f.read_bytes())
-    r = run("-q", "dataset", "build", src, "-o", d, "--letters", LETTERS, "--field-res", "32")
-    assert r.exit_code == 0, r.output
-    return d
-
-
 def test_dataset_contents(tiny_data, tmp_path, box_font):
     from glyphvec.dataset import GlyphData
     idx = json.loads((tiny_data / "index.json").read_text())
@@ -114,13 +103,6 @@ def test_ddp_two_cpu_processes(tiny_data, tmp_path):
     assert (out / "model.safetensors").exists()
     state = json.loads((out / "config.json").read_text())
     assert state["steps"] == 3
-
-
-@pytest.fixture(scope="module")
-def tiny_model(tiny_data, tmp_path_factory):
-    out = tmp_path_factory.mktemp("run")
-    assert _train(tiny_data, out, 2).exit_code == 0
-    return out / "model.safetensors"
 
 
 def test_vectorize_font_and_image(tiny_model, quad_font, tmp_path):

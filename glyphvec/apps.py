@@ -1,0 +1,204 @@
+"""The applications of the paper on top of the curve representation: queries, neighbours,
+interpolation, style/structure mixing and repair (``glyphvec neighbors``, ``interpolate``,
+``mix``, ``repair``)."""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from .curves import CurveSet
+from .errors import GlyphvecError
+from .fonts import FONT_SUFFIXES, FontSource
+from .images import load_image
+from .outline import Outline
+from .sample import sample_glyph
+
+
+@dataclass
+class Query:
+    char: str
+    raster: np.ndarray  # (128, 128) ink
+    transform: object  # source (font units or image pixels) → canvas
+    label: str
+    outline: Outline | None = None  # canvas units: the font's outline (fonts only)
+    advance: float = 0.0
+    font: FontSource | None = None
+    recognised: float | None = None  # classifier confidence when the letter was guessed
+    image: object = None  # the ImageSample (images only)
+
+
+def parse_spec(spec: str, letter: str | None) -> tuple[Path, str | None]:
+    """``font.ttf:A`` → (font.ttf, 'A'); anything else → (path, --letter)."""
+    p = Path(spec)
+    if not p.exists() and ":" in spec:
+        head, _, tail = spec.rpartition(":")
+        if len(tail) == 1 and Path(head).exists():
+            return Path(head), tail
+    return p, letter
+
+
+def load_query(pred, spec: str, letter: str | None = None, font_number: int = 0,
+               log=None) -> Query:
+    """A glyph to work on: an image (letter from --letter, a one-character file name, or
+    recognised by the model) or a font with a letter (``--letter`` or ``font.ttf:A``)."""
+    path, ch = parse_spec(spec, letter)
+    if not path.exists():
+        raise GlyphvecError("no such file", path)
+    if path.suffix.lower() in FONT_SUFFIXES:
+        if not ch:
+            raise GlyphvecError("a font query needs a letter: --letter A or FONT:A", path)
+        src = FontSource(path, font_number)
+        if not src.has(ch):
+            raise GlyphvecError("character is not in the font's cmap", path, ch)
+        s = sample_glyph(src.glyph(ch))
+        if not pred.has(ch):
+            raise GlyphvecError(f"the model has no template for {ch!r}", path)
+        return Query(ch, s.raster, s.transform, f"{src.info.name} {ch}", s.outline, s.advance,
+                     src)
+    img = load_image(path)
+    conf = None
+    if not ch and len(path.stem) == 1 and pred.has(path.stem):
+        ch = path.stem
+    if not ch:
+        ch, conf = pred.recognise([img.ink])[0]
+        if log:
+            log(f"{path}: recognised {ch!r} (confidence {conf:.2f}); --letter overrides")
+    if not pred.has(ch):
+        raise GlyphvecError(f"the model has no template for {ch!r}", path)
+    return Query(ch, img.raster, img.transform, path.name, None, 0.0, None, conf, img)
+
+
+def curves_of(pred, q: Query) -> CurveSet:
+    return pred.curves([q.raster], [q.char], [q.transform])[0]
+
+
+def interpolate_points(a: np.ndarray, b: np.ndarray, steps: int) -> list[np.ndarray]:
+    """``steps`` evenly spaced points of the straight path from ``a`` to ``b`` (both ends)."""
+    ts = np.linspace(0.0, 1.0, max(steps, 2))
+    return [(1 - t) * a + t * b for t in ts]
+
+
+def _samples(points: np.ndarray, topology, k: int = 16) -> np.ndarray:
+    from .outline import eval_quad
+    cs = CurveSet(points, topology)
+    t = np.tile(np.linspace(0, 1, k, endpoint=False), (len(cs.segments), 1))
+    return eval_quad(cs.segments, t).reshape(-1, 2)
+
+
+def warp_outline(outline: Outline, src_pts: np.ndarray, dst_pts: np.ndarray, topology,
+                 eps: float = 1e-6) -> Outline:
+    """Move every point of ``outline`` (canvas) by the inverse-squared-distance-weighted
+    displacement of corresponding samples on the curves ``src_pts`` → ``dst_pts``
+    (DESIGN.md §4: the paper's style/structure mixing)."""
+    a = _samples(src_pts, topology)
+    b = _samples(dst_pts, topology)
+    disp = b - a
+
+    def move(p):
+        w = 1.0 / (((p[:, None, :] - a[None]) ** 2).sum(-1) + eps)
+        return p + (w @ disp) / w.sum(1, keepdims=True)
+    contours = []
+    for c in outline.contours:
+        flat = move(c.reshape(-1, 2)).reshape(c.shape)
+        contours.append(flat)
+    return Outline(contours)
+
+
+def mix_glyphs(pred, style: Path, structure: Path, ch: str, out: Path, force: bool = False,
+               grid=()) -> list[Path]:
+    """Style × structure: STYLE's real outline of ``ch`` warped from STYLE's curves onto
+    STRUCTURE's.  Writes ``OUT/mix-<ch>.svg``, ``OUT/mix-<ch>.ufo`` (one glyph, STYLE's
+    units and metrics) and, with ``grid`` fonts, ``OUT/mix-<ch>-grid.png``."""
+    from .export import build_ufo, glyph_svg, write_svg, write_ufo
+    from .vectorize import char_file
+    stem = f"mix-{char_file(ch)}"
+    paths = [out / f"{stem}.svg", out / f"{stem}.ufo"]
+    if grid:
+        paths.append(out / f"{stem}-grid.png")
+    if not force and any(p.exists() for p in paths):
+        raise GlyphvecError(f"output {paths[0]} exists (use --force to overwrite)", out)
+    qs = load_query(pred, str(style), ch)
+    qt = load_query(pred, str(structure), ch)
+    warped = mix_outline(pred, qs, qt)
+    src_units = warped.transformed(qs.transform.inverse())
+    info = qs.font.info
+    write_svg(paths[0], glyph_svg(src_units, info, qs.advance))
+    write_ufo(build_ufo([(ch, src_units, qs.advance)], info, " mix"), paths[1], overwrite=force)
+    if grid:
+        fonts = [load_query(pred, str(f), ch) for f in grid]
+        n = len(fonts)
+        from PIL import Image
+        tile = 128
+        sheet = Image.new("L", ((n + 1) * tile, (n + 1) * tile), 255)
+        from .raster import rasterize
+        for i, a in enumerate(fonts):  # row: style, column: structure
+            sheet.paste(Image.fromarray(255 - a.raster).resize((tile, tile)), (0, (i + 1) * tile))
+            sheet.paste(Image.fromarray(255 - a.raster).resize((tile, tile)), ((i + 1) * tile, 0))
+            for j, b in enumerate(fonts):
+                o = a.outline if i == j else mix_outline(pred, a, b)
+                sheet.paste(Image.fromarray(255 - rasterize(o, tile)),
+                            ((j + 1) * tile, (i + 1) * tile))
+        from .io import atomic_path
+        with atomic_path(paths[2], ".png") as tmp:
+            sheet.save(tmp, format="PNG")
+    return paths
+
+
+def mix_outline(pred, style_q: Query, structure_q: Query, refine_steps: int | None = None):
+    """STYLE's outline (canvas) warped by the displacement STYLE curves → STRUCTURE curves.
+
+    Both curve sets are refined against their own outlines first, so that each curve sits
+    on the part of the letter it stands for in both fonts."""
+    from .vectorize import refined
+    a, b = pred.curves([style_q.raster, structure_q.raster], [style_q.char] * 2,
+                       [style_q.transform, structure_q.transform])
+    targets = [style_q.outline, structure_q.outline]
+    if all(t is not None for t in targets):
+        a, b = refined([a, b], targets, refine_steps)
+    return warp_outline(style_q.outline, a.points, b.points, a.topology)
+
+
+def repair_image(pred, path: Path, out: Path, letter: str | None, force: bool = False,
+                 log=None) -> dict:
+    """A damaged glyph image → curves from the learned prior (no tracing of the damage).
+
+    Writes ``OUT/<stem>.svg`` and ``OUT/<stem>.json`` in the image's pixel coordinates and
+    ``OUT/<stem>.compare.png`` (the input beside the repaired glyph)."""
+    from .export import glyph_svg, write_json, write_svg
+    path = Path(path)
+    names = [out / f"{path.stem}.svg", out / f"{path.stem}.json",
+             out / f"{path.stem}.compare.png"]
+    if not force and any(p.exists() for p in names):
+        raise GlyphvecError(f"output {names[0]} exists (use --force to overwrite)", path)
+    q = load_query(pred, str(path), letter, log=log)
+    cs = curves_of(pred, q)
+    outline = cs.outline("source")
+    img = q.image
+    write_svg(names[0], glyph_svg(outline, image_size=img.size))
+    d = cs.to_json()
+    d["pixels"] = d.pop("source")
+    write_json(names[1], {"format": "glyphvec-curves/1", "image": str(path),
+                          "size": list(img.size), "inverted": img.inverted,
+                          "recognised": q.recognised, "model": str(pred.path), "glyphs": [d]})
+    _compare(img.raster, cs, names[2])
+    return {"letter": q.char, "recognised": q.recognised}
+
+
+def _compare(raster, cs: CurveSet, out: Path, tile: int = 256) -> None:
+    from PIL import Image, ImageDraw
+    from .io import atomic_path
+    from .preview import draw_curveset
+    from .raster import rasterize
+    im = Image.new("RGB", (2 * tile, tile + 18), "white")
+    im.paste(Image.fromarray(255 - np.asarray(raster, np.uint8)).resize((tile, tile))
+             .convert("RGB"), (0, 0))
+    fill = rasterize(cs.outline(), tile)
+    im.paste(Image.fromarray(255 - (fill * 0.35).astype(np.uint8)).convert("RGB"), (tile, 0))
+    d = ImageDraw.Draw(im)
+    draw_curveset(d, cs, tile, tile, 0)
+    d.text((4, tile + 3), "input", fill=(0, 0, 0))
+    d.text((tile + 4, tile + 3), f"repaired {cs.character}", fill=(0, 0, 0))
+    with atomic_path(out, ".png") as tmp:
+        im.save(tmp, format="PNG")

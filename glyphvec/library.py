@@ -1,0 +1,236 @@
+"""The curve-space index of a font collection (``glyphvec index`` / ``neighbors``).
+
+A ``.gvidx`` file is an uncompressed NumPy ``.npz`` read with ``allow_pickle=False``
+(no code runs when it is loaded), holding:
+
+* ``vectors`` (N, D) float32: per glyph, the network's control points in canvas units
+  (curve start and control, x and y: 4 numbers per curve), zero-padded to D = 4 × the
+  model's largest template;
+* ``letter`` (N,) int32: the character's code point; ``face`` (N,) int32: row of the
+  face table;
+* ``meta`` (uint8): UTF-8 JSON with ``format`` ("glyphvec-index/1"), ``faces`` (file,
+  face index, family, style, size and mtime of the file), ``curves`` (curves per letter),
+  ``model`` (its path and sha256) and ``sha256`` of the three arrays, checked on load so a
+  damaged index is refused.
+
+Distances are Euclidean over a letter's own coordinates (the paper's retrieval), exact,
+in canvas units.
+"""
+from __future__ import annotations
+
+import hashlib
+import io
+import json
+import zipfile
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from .errors import GlyphvecError
+
+FORMAT = "glyphvec-index/1"
+
+
+def _digest(vectors, letter, face) -> str:
+    h = hashlib.sha256()
+    for a in (vectors, letter, face):
+        h.update(np.ascontiguousarray(a).tobytes())
+    return h.hexdigest()
+
+
+@dataclass
+class Library:
+    vectors: np.ndarray = field(default_factory=lambda: np.zeros((0, 0), np.float32))
+    letter: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int32))
+    face: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int32))
+    faces: list = field(default_factory=list)
+    curves: dict = field(default_factory=dict)  # character → number of curves
+    model: dict = field(default_factory=dict)
+
+    def __len__(self) -> int:
+        return len(self.letter)
+
+    # -- building ----------------------------------------------------------------------
+    def has_face(self, file, face_index, size: int, mtime: float) -> bool:
+        return any((f["file"], f["face_index"]) == (str(file), int(face_index))
+                   and f["size"] == size and abs(f["mtime"] - mtime) < 1e-3
+                   for f in self.faces)
+
+    def add(self, face: dict, chars: list[str], points: list[np.ndarray], dim: int) -> None:
+        """Add one face's glyphs: ``points[i]`` (C, 2, 2) canvas control points."""
+        if self.vectors.shape[1] not in (0, dim):
+            raise ValueError(f"index has {self.vectors.shape[1]} numbers per glyph, the model "
+                             f"{dim}: build a new index for this model")
+        k = len(self.faces)
+        self.faces.append(face)
+        rows = np.zeros((len(chars), dim), np.float32)
+        for i, (ch, p) in enumerate(zip(chars, points)):
+            v = np.asarray(p, np.float32).reshape(-1)
+            rows[i, :len(v)] = v
+            self.curves[ch] = len(v) // 4
+        old = self.vectors if self.vectors.size else np.zeros((0, dim), np.float32)
+        self.vectors = np.concatenate([old, rows])
+        self.letter = np.concatenate([self.letter, [ord(c) for c in chars]]).astype(np.int32)
+        self.face = np.concatenate([self.face, np.full(len(chars), k)]).astype(np.int32)
+
+    # -- files -------------------------------------------------------------------------
+    def save(self, path) -> None:
+        from .io import atomic_write_bytes
+        meta = {"format": FORMAT, "faces": self.faces, "curves": self.curves,
+                "model": self.model, "sha256": _digest(self.vectors, self.letter, self.face)}
+        buf = io.BytesIO()
+        np.savez(buf, vectors=self.vectors, letter=self.letter, face=self.face,
+                 meta=np.frombuffer(json.dumps(meta).encode("utf-8"), np.uint8))
+        atomic_write_bytes(path, buf.getvalue())
+
+    @classmethod
+    def load(cls, path) -> "Library":
+        path = Path(path)
+        try:
+            with np.load(path, allow_pickle=False) as z:
+                arrays = {k: z[k] for k in ("vectors", "letter", "face", "meta")}
+            meta = json.loads(arrays["meta"].tobytes().decode("utf-8"))
+        except FileNotFoundError:
+            raise GlyphvecError("index file not found", path) from None
+        except (OSError, ValueError, KeyError, zipfile.BadZipFile, UnicodeDecodeError) as e:
+            raise GlyphvecError(f"not a glyphvec index, or damaged ({str(e)[:100]})",
+                                path) from None
+        if meta.get("format") != FORMAT:
+            raise GlyphvecError(f"not a glyphvec index (format {meta.get('format')!r})", path)
+        v, le, fa = arrays["vectors"], arrays["letter"], arrays["face"]
+        if meta.get("sha256") != _digest(v, le, fa):
+            raise GlyphvecError("index is damaged (checksum differs); rebuild it", path)
+        return cls(v, le, fa, meta["faces"], meta["curves"], meta.get("model", {}))
+
+    # -- search ------------------------------------------------------------------------
+    def search(self, char: str, query: np.ndarray, k: int = 7,
+               exclude: tuple | None = None) -> list[tuple[int, float]]:
+        """The k nearest glyphs of ``char`` to ``query`` (C, 2, 2): (row, distance)."""
+        rows = np.flatnonzero(self.letter == ord(char))
+        if exclude is not None:
+            rows = np.array([r for r in rows if (self.faces[self.face[r]]["file"],
+                                                 self.faces[self.face[r]]["face_index"])
+                             != exclude], dtype=np.int64)
+        if len(rows) == 0:
+            return []
+        q = np.asarray(query, np.float64).reshape(-1)
+        n = len(q)
+        d = np.sqrt(((self.vectors[rows, :n].astype(np.float64) - q) ** 2).sum(1))
+        order = np.argsort(d, kind="stable")[:k]
+        return [(int(rows[i]), float(d[i])) for i in order]
+
+    def points(self, row: int) -> np.ndarray:
+        ch = chr(int(self.letter[row]))
+        n = int(self.curves[ch])
+        return self.vectors[row, :4 * n].astype(np.float64).reshape(n, 2, 2)
+
+    def describe(self, row: int) -> dict:
+        f = self.faces[int(self.face[row])]
+        return {"character": chr(int(self.letter[row])), "family": f.get("family", ""),
+                "style": f.get("style", ""), "file": f["file"], "face_index": f["face_index"]}
+
+
+# -- building an index ----------------------------------------------------------------------
+_w: dict = {}
+
+
+def _winit(model, device, letters, worker=True):
+    from .predict import Predictor
+    if worker:
+        from .fields import set_threads
+        set_threads(1)
+    _w["pred"] = Predictor(model, device)
+    _w["letters"] = letters
+
+
+def _wface(item):
+    """One face → (face dict, chars, points) or (face dict, None, error message)."""
+    from .fonts import FontSource
+    from .sample import sample_glyph
+    path, fi, size, mtime = item
+    face = {"file": str(path), "face_index": fi, "size": size, "mtime": mtime}
+    pred = _w["pred"]
+    try:
+        src = FontSource(path, fi)
+        face.update(family=src.info.family, style=src.info.style)
+        chars = [c for c in (_w["letters"] or pred.alphabet) if pred.has(c) and src.has(c)]
+        samples = []
+        for c in chars:
+            try:
+                samples.append(sample_glyph(src.glyph(c)))
+            except GlyphvecError:
+                pass
+        if not samples:
+            return face, None, f"{path}: no glyph of the alphabet to index"
+        res = pred.predict([s.raster for s in samples], [s.char for s in samples])
+        return face, [s.char for s in samples], [r["points"] for r in res]
+    except GlyphvecError as e:
+        return face, None, str(e)
+
+
+def build_index(paths, out: Path, model=None, device="auto", letters=None, add=False,
+                jobs: int = 1, save_every: int = 25, progress=None, log=print) -> dict:
+    """Index every face of the fonts under ``paths`` into ``out``.
+
+    Resumable: progress is saved every ``save_every`` faces to ``out.partial``; running
+    the same command again continues from it.  ``add``: extend an existing ``out``.
+    Faces already in the index (same file, face, size and mtime) are skipped."""
+    from .fonts import count_faces, find_fonts
+    from .predict import DEFAULT_MODEL
+    out = Path(out)
+    partial = out.with_name(out.name + ".partial")
+    if partial.exists():
+        lib = Library.load(partial)
+        log(f"resuming {partial} ({len(lib.faces)} faces done)")
+    elif add and out.exists():
+        lib = Library.load(out)
+    else:
+        lib = Library()
+    files = find_fonts(paths)
+    if not files:
+        raise GlyphvecError("no font files found", ", ".join(map(str, paths)))
+    items, failed = [], []
+    for f in files:
+        try:
+            st = f.stat()
+            n = count_faces(f)
+        except (OSError, GlyphvecError) as e:
+            failed.append(f"{f}: {e}")
+            continue
+        for fi in range(n):
+            if not lib.has_face(f, fi, st.st_size, st.st_mtime):
+                items.append((f, fi, st.st_size, st.st_mtime))
+    mpath = Path(model) if model else DEFAULT_MODEL
+    _winit(model, device, letters, worker=False)
+    pred = _w["pred"]
+    import hashlib as _h
+    lib.model = lib.model or {"path": str(mpath),
+                              "sha256": _h.sha256(mpath.read_bytes()).hexdigest()}
+    dim = 4 * pred.model.cfg.max_curves
+    if jobs > 1 and len(items) > 1:
+        import multiprocessing as mp
+        pool = mp.get_context("spawn").Pool(jobs, initializer=_winit,
+                                             initargs=(model, device, letters))
+        results = pool.imap(_wface, items)
+    else:
+        pool, results = None, map(_wface, items)
+    n_glyphs = 0
+    try:
+        for k, (face, chars, pts) in enumerate(results, 1):
+            if chars is None:
+                failed.append(pts)
+            else:
+                lib.add(face, chars, pts, dim)
+                n_glyphs += len(chars)
+            if k % save_every == 0:
+                lib.save(partial)
+            if progress:
+                progress(1)
+    finally:
+        if pool is not None:
+            pool.terminate()
+    lib.save(out)
+    if partial.exists():
+        partial.unlink()
+    return {"faces": len(items), "glyphs": n_glyphs, "total": len(lib), "failed": failed}
