@@ -160,9 +160,39 @@ def mix_outline(pred, style_q: Query, structure_q: Query, refine_steps: int | No
     return warp_outline(style_q.outline, a.points, b.points, a.topology)
 
 
+#: Repair's refinement: robust (distances capped at 2 px), so the curves settle on the ink
+#: that is there and keep the network's prior where it is missing or noisy.
+REPAIR_STEPS = 100
+REPAIR_ROBUST_PX = 2.0
+REPAIR_SPECK_PX2 = 6.0  # contours smaller than this (px² at 128²) are noise, not glyph
+
+
+def repair_curves(pred, raster, transform, ch, full=None, steps: int = REPAIR_STEPS,
+                  robust_px: float = REPAIR_ROBUST_PX) -> CurveSet:
+    """The network's curves for a damaged raster, refined robustly against its 0.5
+    iso-contour (``full``: the source image ink, else the raster itself)."""
+    from .frame import Transform
+    from .refine import RefineConfig, refine
+    from .trace import iso_outline
+    cs = pred.curves([raster], [ch], [transform])[0]
+    if steps <= 0:
+        return cs
+    if full is None:
+        ink = np.asarray(raster, np.float32) / (255.0 if np.asarray(raster).dtype == np.uint8
+                                                else 1.0)
+        target = iso_outline(ink, Transform(1.0 / ink.shape[1], 1.0 / ink.shape[0], 0, 0),
+                             min_area=REPAIR_SPECK_PX2 / 128 ** 2)
+    else:
+        target = iso_outline(full, transform, min_area=REPAIR_SPECK_PX2 / 128 ** 2)
+    if not target.contours:
+        return cs
+    return refine([cs], [target], RefineConfig(steps=steps, robust_px=robust_px))[0]
+
+
 def repair_image(pred, path: Path, out: Path, letter: str | None, force: bool = False,
-                 log=None) -> dict:
-    """A damaged glyph image → curves from the learned prior (no tracing of the damage).
+                 log=None, steps: int = REPAIR_STEPS) -> dict:
+    """A damaged glyph image → curves from the learned prior, refined robustly so that
+    noise and gaps are not traced (``steps=0``: the network alone).
 
     Writes ``OUT/<stem>.svg`` and ``OUT/<stem>.json`` in the image's pixel coordinates and
     ``OUT/<stem>.compare.png`` (the input beside the repaired glyph)."""
@@ -173,9 +203,9 @@ def repair_image(pred, path: Path, out: Path, letter: str | None, force: bool = 
     if not force and any(p.exists() for p in names):
         raise GlyphvecError(f"output {names[0]} exists (use --force to overwrite)", path)
     q = load_query(pred, str(path), letter, log=log)
-    cs = curves_of(pred, q)
-    outline = cs.outline("source")
     img = q.image
+    cs = repair_curves(pred, q.raster, q.transform, q.char, img.full, steps)
+    outline = cs.outline("source")
     write_svg(names[0], glyph_svg(outline, image_size=img.size))
     d = cs.to_json()
     d["pixels"] = d.pop("source")

@@ -389,6 +389,8 @@ def vectorize(inputs, out, letters, letter, model, device, font_number, location
         n_glyphs += r["glyphs"]
         for msg in r["failed"]:
             bar.write(f"glyphvec: warning: {msg}", file=sys.stderr)
+        if r.get("note") and not Ctx.quiet:
+            bar.write(r["note"], file=sys.stderr)
         if len(items) < 2:
             log(f"{path}: {r['glyphs']} glyphs")
     bar.close()
@@ -634,8 +636,10 @@ def mix(style, structure, letter, model, grid, out, force):
 @click.option("--letter", default=None, help="The letter (default: recognised).")
 @click.option("--model", "model", default=None, type=click.Path(path_type=Path))
 @click.option("--force", is_flag=True)
+@click.option("--refine-steps", default=100, show_default=True, type=click.IntRange(min=0),
+              help="Robust refinement steps (0: the network's prior alone).")
 @handle_errors
-def repair(images, out, letter, model, force):
+def repair(images, out, letter, model, force, refine_steps):
     """Vectorise noisy, broken or partly missing glyph images from the learned prior."""
     from .apps import repair_image
     from .errors import GlyphvecError
@@ -645,7 +649,7 @@ def repair(images, out, letter, model, force):
     failures = 0
     for p in images:
         try:
-            repair_image(pred, p, out, letter, force, log=log)
+            repair_image(pred, p, out, letter, force, log=log, steps=refine_steps)
         except (GlyphvecError, OSError, ValueError) as e:
             failures += 1
             click.echo(f"glyphvec: error: {e}", err=True)

@@ -36,6 +36,9 @@ class RefineConfig:
     curve_samples: int = 12  # per predicted curve, uniform in t, weighted by arc length
     power: float = 1.0  # 1: distances (as the metric); 2: squared (the paper's surface loss)
     align_weight: float = 0.0  # 1 − ⟨n_t, n_p⟩² on the samples
+    robust_px: float = 0.0  # > 0: distances capped at this many pixels (at 128²), so parts
+    # of the target far from every curve (noise, a broken-off piece) and curves far from
+    # every part of the target (where ink is missing) pull nothing: repair's setting
 
 
 def _pad_targets(outlines) -> tuple[torch.Tensor, torch.Tensor]:
@@ -102,6 +105,9 @@ def refine_points(points, nxt, mask, outlines, cfg: RefineConfig | None = None):
             w = dcp.norm(dim=-1) * m[:, :, None]
             w = w / w.sum((1, 2), keepdim=True).clamp(min=1e-12)
         d_pt = distance_field(tseg, cp.reshape(B, C * K, 2), valid=tvalid).reshape(B, C, K)
+        if cfg.robust_px > 0:
+            cap = cfg.robust_px / 128.0
+            d_tp, d_pt = torch.clamp(d_tp, max=cap), torch.clamp(d_pt, max=cap)
         if cfg.power == 2:
             loss = (d_tp ** 2).mean(1) + (w * d_pt ** 2).sum((1, 2))
         else:

@@ -87,25 +87,28 @@ def vectorize_font(pred, path: Path, out: Path, letters: str, force: bool,
     return {"glyphs": len(samples), "failed": failed}
 
 
-def letter_for_image(path: Path, letter: str | None) -> str:
+def letter_for_image(path: Path, letter: str | None) -> str | None:
+    """``--letter``, else a one-character file name (``A.png``), else None (recognise)."""
     if letter:
         return letter
     if len(path.stem) == 1:
         return path.stem
-    raise GlyphvecError("cannot tell which letter this is: pass --letter, or name the file "
-                        "after it (A.png)", path)
+    return None
 
 
 def vectorize_image(pred, path: Path, out: Path, letter: str | None, force: bool,
                     invert=None, refine_steps: int | None = None,
                     max_error: float | None = None, formats=DEFAULT_FORMATS) -> dict:
     ch = letter_for_image(path, letter)
-    if not pred.has(ch):
+    if ch is not None and not pred.has(ch):
         raise GlyphvecError(f"the model has no template for {ch!r}", path)
     svg_path, json_path = out / f"{path.stem}.svg", out / f"{path.stem}.json"
     if not force and (svg_path.exists() or json_path.exists()):
         raise GlyphvecError(f"output {svg_path} exists (use --force to overwrite)", path)
     s = load_image(path, invert=invert)
+    confidence = None
+    if ch is None:  # neither --letter nor a one-letter file name: the classifier decides
+        ch, confidence = pred.recognise([s.ink])[0]
     cs = pred.curves([s.ink], [ch], [s.transform])[0]
     if refine_steps != 0:
         from .trace import iso_outline
@@ -118,8 +121,12 @@ def vectorize_image(pred, path: Path, out: Path, letter: str | None, force: bool
     if "json" in formats:
         write_json(json_path, {"format": "glyphvec-curves/1", "image": str(path),
                                "size": list(s.size), "inverted": s.inverted,
-                               "model": str(pred.path), "glyphs": [d]})
-    return {"glyphs": 1, "failed": []}
+                               "recognised": confidence, "model": str(pred.path),
+                               "glyphs": [d]})
+    r = {"glyphs": 1, "failed": []}
+    if confidence is not None:
+        r["note"] = f"{path}: recognised {ch!r} (confidence {confidence:.2f}); --letter overrides"
+    return r
 
 
 def classify_inputs(paths) -> list[tuple[str, Path]]:

@@ -51,3 +51,31 @@ def test_adaptive_splits_until_within_the_tolerance(quad_font):
     # a budget caps the number of curves
     capped = adaptive([start], [s.outline], 0.01, RefineConfig(steps=20), max_curves=22)[0]
     assert capped.topology.n_curves <= 22
+
+
+def test_iso_outline_drops_specks_and_robust_refinement_ignores_far_ink():
+    from glyphvec.curves import CurveSet, Topology
+    from glyphvec.frame import Transform
+    from glyphvec.outline import Outline
+    from glyphvec.trace import iso_outline
+    ink = np.zeros((64, 64), np.float32)
+    ink[16:48, 16:48] = 1.0
+    ink[2, 60] = 1.0  # a one-pixel speck
+    px = Transform(1 / 64, 1 / 64, 0, 0)
+    assert len(iso_outline(ink, px).contours) == 2
+    clean = iso_outline(ink, px, min_area=4 / 64 ** 2)
+    assert len(clean.contours) == 1
+    # a square of 4 straight curves on the box; the target also holds a far-away blob:
+    # robust refinement leaves the square where it is, plain refinement drags it off
+    sq = np.array([[0.25, 0.25], [0.75, 0.25], [0.75, 0.75], [0.25, 0.75]])
+    pts = np.stack([sq, (sq + np.roll(sq, -1, 0)) / 2], 1)
+    cs = CurveSet(pts, Topology((4,)))
+    blob = Outline([np.array([[[0.9, 0.02], [0.95, 0.02], [0.98, 0.02]],
+                              [[0.98, 0.02], [0.98, 0.06], [0.98, 0.1]],
+                              [[0.98, 0.1], [0.94, 0.1], [0.9, 0.1]],
+                              [[0.9, 0.1], [0.9, 0.06], [0.9, 0.02]]])])
+    target = Outline(clean.contours + blob.contours)
+    robust = refine([cs], [target], RefineConfig(steps=60, robust_px=2.0))[0]
+    plain = refine([cs], [target], RefineConfig(steps=60))[0]
+    drift = lambda c: np.abs(c.points[:, 0] - pts[:, 0]).max() * 128  # noqa: E731
+    assert drift(robust) < 1.5 < drift(plain)

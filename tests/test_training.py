@@ -133,6 +133,15 @@ def test_vectorize_font_and_image(tiny_model, quad_font, tmp_path):
     assert 40 < pts[:, 0].mean() < 140 and 20 < pts[:, 1].mean() < 140
     img.save(tmp_path / "glyph.png")
     r = run("vectorize", tmp_path / "glyph.png", "-o", out, "--model", tiny_model)
+    assert r.exit_code == 0 and "recognised" in r.output  # the classifier names it
+    j = json.loads((out / "glyph.json").read_text())
+    assert j["glyphs"][0]["character"] in LETTERS and 0 < j["recognised"] <= 1
+    # a model without a classifier asks for --letter
+    from glyphvec.model import GlyphNet, ModelConfig, save_weights
+    plain = tmp_path / "plain.safetensors"
+    save_weights(GlyphNet(ModelConfig(widths=(8, 16), blocks=(1, 1), classifier=False,
+                                      alphabet=LETTERS)), plain)
+    r = run("vectorize", tmp_path / "glyph.png", "-o", tmp_path / "p", "--model", plain)
     assert r.exit_code == 1 and "--letter" in r.output
 
 

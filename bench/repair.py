@@ -1,0 +1,120 @@
+"""Repair of damaged glyph images: glyphvec against potrace on the same corrupted rasters.
+
+    python bench/repair.py --data DATA [--split val --faces 10] [--out docs/repair.md]
+
+Held-out glyphs are rendered on the 128² canvas and corrupted four ways (seeded):
+``erase`` (a disk removing ~15% of the ink), ``noise`` (salt and pepper on 6% of pixels),
+``blur`` (Gaussian, radius 2 px), ``cut`` (a 5 px background band across the glyph).
+Each method sees the corrupted raster in the clean glyph's canvas frame and is scored
+against the *clean* outline with the metric of DESIGN.md §3: glyphvec repair (network,
+then robust refinement), the network alone, and potrace on the thresholded raster.
+"""
+from __future__ import annotations
+
+import argparse
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+from accuracy import faces_from, potrace_outline  # noqa: E402
+from glyphvec.fonts import FontSource  # noqa: E402
+from glyphvec.metrics import score  # noqa: E402
+from glyphvec.sample import sample_glyph  # noqa: E402
+
+
+def corrupt(raster: np.ndarray, kind: str, rng) -> np.ndarray:
+    from PIL import Image, ImageFilter
+    r = raster.astype(np.float32) / 255
+    ys, xs = np.nonzero(r > 0.5)
+    if kind == "erase":
+        k = rng.integers(len(xs))
+        cx, cy = xs[k], ys[k]
+        yy, xx = np.mgrid[:r.shape[0], :r.shape[1]]
+        d2 = (xx - cx) ** 2 + (yy - cy) ** 2
+        ink = r > 0.5
+        target = 0.15 * ink.sum()
+        for rad in range(2, 64):
+            if (ink & (d2 <= rad * rad)).sum() >= target:
+                break
+        r = np.where(d2 <= rad * rad, 0.0, r)
+    elif kind == "noise":
+        m = rng.random(r.shape) < 0.06
+        r = np.where(m, rng.integers(0, 2, r.shape).astype(np.float32), r)
+    elif kind == "blur":
+        im = Image.fromarray((r * 255).astype(np.uint8)).filter(ImageFilter.GaussianBlur(2))
+        r = np.asarray(im, np.float32) / 255
+    elif kind == "cut":
+        ang = rng.uniform(0, np.pi)
+        yy, xx = np.mgrid[:r.shape[0], :r.shape[1]]
+        cx, cy = xs.mean(), ys.mean()
+        dist = np.abs((xx - cx) * np.sin(ang) - (yy - cy) * np.cos(ang))
+        r = np.where(dist < 2.5, 0.0, r)
+    return np.clip(np.round(r * 255), 0, 255).astype(np.uint8)
+
+
+KINDS = ("clean", "erase", "noise", "blur", "cut")
+
+
+def main():
+    ap = argparse.ArgumentParser()
+    ap.add_argument("fonts", nargs="*")
+    ap.add_argument("--data")
+    ap.add_argument("--split", default="val")
+    ap.add_argument("--class", dest="cls", default="sans-serif")
+    ap.add_argument("--faces", type=int, default=10)
+    ap.add_argument("--model", default=None)
+    ap.add_argument("--out", default="docs/repair.md")
+    ap.add_argument("--seed", type=int, default=0)
+    args = ap.parse_args()
+    from glyphvec.apps import repair_curves
+    from glyphvec.predict import Predictor
+    pred = Predictor(args.model, "cpu")
+    rng = np.random.default_rng(args.seed)
+    methods = ("glyphvec repair", "glyphvec network only", "potrace")
+    err = {(m, k): [] for m in methods for k in KINDS}
+    tmp = Path(tempfile.mkdtemp())
+    t0 = time.time()
+    items = faces_from(args)
+    for n, (path, fi, loc) in enumerate(items):
+        try:
+            src = FontSource(path, fi, loc)
+            S = [sample_glyph(src.glyph(c)) for c in pred.alphabet if src.has(c)]
+        except Exception as e:
+            print(f"{path}: skipped ({e})", file=sys.stderr)
+            continue
+        for s in S:
+            for kind in KINDS:
+                r = s.raster if kind == "clean" else corrupt(s.raster, kind, rng)
+                cs = repair_curves(pred, r, s.transform, s.char)
+                err[("glyphvec repair", kind)].append(score(s.outline, cs.outline())["chamfer_px"])
+                cs0 = pred.curves([r], [s.char], [s.transform])[0]
+                err[("glyphvec network only", kind)].append(
+                    score(s.outline, cs0.outline())["chamfer_px"])
+                o, _ = potrace_outline(r, 1, tmp)
+                err[("potrace", kind)].append(score(s.outline, o)["chamfer_px"]
+                                              if o.contours else float("nan"))
+        print(f"[{n + 1}/{len(items)}] {path.name}", file=sys.stderr)
+    cmd = "python bench/repair.py " + " ".join(sys.argv[1:])
+    lines = ["# Repair: damaged glyph images", "", f"Command: `{cmd}`", "",
+             f"{len(err[('potrace', 'clean')])} glyphs × {len(KINDS)} conditions, "
+             f"{time.time() - t0:.0f} s on this project's 2-core CPU. Mean Chamfer px against "
+             "the clean outline (DESIGN.md §3); potrace: glyphs where it found no contour are "
+             "left out of its mean.", "",
+             "| method | " + " | ".join(KINDS) + " | worst corrupted / clean |",
+             "| --- |" + " --- |" * (len(KINDS) + 1)]
+    for m in methods:
+        v = [float(np.nanmean(err[(m, k)])) for k in KINDS]
+        lines.append(f"| {m} | " + " | ".join(f"{x:.3f}" for x in v)
+                     + f" | {max(v[1:]) / v[0]:.2f} |")
+    Path(args.out).write_text("\n".join(lines) + "\n")
+    print("\n".join(lines))
+
+
+if __name__ == "__main__":
+    main()
