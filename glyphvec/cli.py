@@ -310,7 +310,13 @@ def train(data, out, steps, batch, lr, loss, no_surface, no_alignment, templates
         # (e.g. more --steps, another --lr or --time-limit); the model cannot change
         import dataclasses
         from click.core import ParameterSource
-        saved = json.loads((out / "config.json").read_text())
+        from .errors import GlyphvecError
+        try:
+            saved = json.loads((out / "config.json").read_text())
+            ModelConfig.from_json(json.dumps(saved["model"]))
+        except (ValueError, KeyError, TypeError) as e:
+            raise GlyphvecError(f"not a glyphvec run configuration ({str(e)[:80]})",
+                                out / "config.json") from None
         ctx = click.get_current_context()
         explicit = {name for name in ctx.params
                     if ctx.get_parameter_source(name) == ParameterSource.COMMANDLINE}
@@ -452,7 +458,7 @@ def eval_cmd(fonts, model, against, letters, split, data, cls, limit, json_out, 
         from .evaluate import markdown
         what = f"split {split}" + (f", class {cls}" if cls else "") if split else "fonts"
         atomic_write_text(md_out, markdown(res, what))
-    if res["failed"] and not res["fonts"]:
+    if res["failed_fonts"]:  # a batch scores the others, then reports the failure
         sys.exit(1)
 
 
@@ -477,7 +483,7 @@ def index_cmd(inputs, out, add, force, letters, model, device, jobs):
     if out.exists() and force and not add:
         out.unlink()
     from tqdm import tqdm
-    bar = tqdm(unit="face", file=sys.stderr, desc="index", disable=Ctx.quiet)
+    bar = tqdm(unit="face", file=sys.stderr, desc="index", disable=Ctx.quiet, delay=1.0)
     r = build_index(inputs, out, model, device, parse_letters(letters) if letters else None,
                     add, jobs, progress=bar.update, log=log)
     bar.close()

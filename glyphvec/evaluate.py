@@ -37,7 +37,7 @@ def evaluate(items, model=None, against=None, letters=None, device="auto", log=p
         from .predict import Predictor
         pred = Predictor(model, device)
     alphabet = letters or (pred.alphabet if pred else "ABCDEFGHIJKLMNOPQRSTUVWXYZ")
-    fonts, failed, per_letter = [], [], {}
+    fonts, failed, failed_fonts, per_letter = [], [], [], {}
     t_pred = t_refine = 0.0
     n_curves = 0
     n_pred = 0
@@ -46,6 +46,7 @@ def evaluate(items, model=None, against=None, letters=None, device="auto", log=p
             src = FontSource(path, fi, loc or None)
         except GlyphvecError as e:
             failed.append(str(e))
+            failed_fonts.append(str(e))
             log(f"glyphvec: error: {e}")
             continue
         samples = []
@@ -55,7 +56,12 @@ def evaluate(items, model=None, against=None, letters=None, device="auto", log=p
                     samples.append(sample_glyph(src.glyph(ch)))
                 except GlyphvecError as e:
                     failed.append(str(e))
+                    log(f"glyphvec: warning: {e}")
         if not samples:
+            e = GlyphvecError("no glyph of the requested letters to score", path)
+            failed.append(str(e))
+            failed_fonts.append(str(e))
+            log(f"glyphvec: error: {e}")
             continue
         if pred is not None:
             t0 = time.perf_counter()
@@ -89,7 +95,7 @@ def evaluate(items, model=None, against=None, letters=None, device="auto", log=p
         log(f"{path}: Chamfer {fonts[-1]['chamfer_px']:.3f} px, IoU {fonts[-1]['iou']:.4f}")
     allg = [g for f in fonts for g in f["glyphs"].values()]
     return {
-        "fonts": fonts, "failed": failed,
+        "fonts": fonts, "failed": failed, "failed_fonts": failed_fonts,
         "mean": {"chamfer_px": float(np.mean([g["chamfer_px"] for g in allg])) if allg else None,
                  "iou": float(np.mean([g["iou"] for g in allg])) if allg else None,
                  "glyphs": len(allg), "fonts": len(fonts)},

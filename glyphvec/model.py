@@ -184,16 +184,21 @@ def n_params(model: nn.Module) -> int:
     return sum(p.numel() for p in model.parameters())
 
 
-def save_weights(model: GlyphNet, path, extra: dict | None = None) -> None:
-    """Weights in safetensors, config (and anything in ``extra``) as JSON metadata."""
+def weights_bytes(model: GlyphNet, extra: dict | None = None) -> bytes:
+    """The safetensors bytes of a model: weights, config (and ``extra``) as JSON metadata."""
     from safetensors.torch import save
-    from .io import atomic_write_bytes
     m = model.module if hasattr(model, "module") else model
     meta = {"format": "glyphvec-model/1", "config": m.cfg.to_json()}
     for k, v in (extra or {}).items():
         meta[k] = v if isinstance(v, str) else json.dumps(v)
     state = {k: v.detach().cpu().contiguous() for k, v in m.state_dict().items()}
-    atomic_write_bytes(path, save(state, metadata=meta))
+    return save(state, metadata=meta)
+
+
+def save_weights(model: GlyphNet, path, extra: dict | None = None) -> None:
+    """Weights in safetensors (atomically), config as JSON metadata."""
+    from .io import atomic_write_bytes
+    atomic_write_bytes(path, weights_bytes(model, extra))
 
 
 def load_weights(path, device="cpu") -> GlyphNet:

@@ -30,7 +30,7 @@ from . import losses
 from .dataset import GlyphData
 from .fields import distance_field
 from .frame import pixel_grid
-from .model import GlyphNet, ModelConfig, n_params, save_weights
+from .model import GlyphNet, ModelConfig, n_params
 
 
 @dataclass
@@ -221,43 +221,107 @@ def _sha256(path: Path) -> str:
 
 def save_checkpoint(run: Path, model, opt, step: int, batches: Batches, cfg: TrainConfig,
                     best: dict):
-    from .io import atomic_path
-    wpath = run / "model.safetensors"
-    save_weights(model, wpath, {"train": cfg.to_dict(), "step": str(step)})
+    """``resume.pt`` first (self-contained: weights, optimizer, step, RNG, data position),
+    then ``model.safetensors`` (the weights for users).  Each is written atomically, and a
+    kill between the two leaves a complete ``resume.pt`` to continue from."""
+    from .io import atomic_path, atomic_write_bytes
+    from .model import weights_bytes
+    m = model.module if hasattr(model, "module") else model
+    blob = weights_bytes(m, {"train": cfg.to_dict(), "step": str(step)})
     state = {
+        "format": "glyphvec-resume/2",
         "step": step,
         "data": batches.state(),
+        "model": {k: v.detach().cpu().clone() for k, v in m.state_dict().items()},
         "optimizer": opt.state_dict(),
         "rng_cpu": torch.get_rng_state(),
-        "weights_sha256": _sha256(wpath),
+        "weights_sha256": hashlib.sha256(blob).hexdigest(),
         "best": best,
     }
     if torch.cuda.is_available():
         state["rng_cuda"] = torch.cuda.get_rng_state_all()
+    state["digest"] = _state_digest(state)
     with atomic_path(run / "resume.pt", ".pt") as tmp:
         torch.save(state, tmp)
+    atomic_write_bytes(run / "model.safetensors", blob)
 
 
 def load_checkpoint(run: Path, model, opt, batches: Batches, device) -> tuple[int, dict]:
-    from safetensors.torch import load_file
     from .errors import GlyphvecError
-    rpath, wpath = run / "resume.pt", run / "model.safetensors"
+    rpath = run / "resume.pt"
     try:
         state = torch.load(rpath, map_location="cpu", weights_only=True)
     except Exception as e:
         raise GlyphvecError(f"damaged or foreign checkpoint, refused ({str(e)[:120]})",
                             rpath) from None
-    if state.get("weights_sha256") != _sha256(wpath):
-        raise GlyphvecError("weights do not match the resume state (checksum differs); "
-                            "the checkpoint is damaged", wpath)
+    if not isinstance(state, dict) or "weights_sha256" not in state:
+        raise GlyphvecError("not a glyphvec resume state", rpath)
+    if "digest" in state and state["digest"] != _state_digest(state):
+        raise GlyphvecError("damaged checkpoint (checksum differs), refused", rpath)
     m = model.module if hasattr(model, "module") else model
-    m.load_state_dict(load_file(str(wpath), device=str(device)))
-    opt.load_state_dict(state["optimizer"])
+    wpath = run / "model.safetensors"
+    if "model" not in state:  # format 1: the weights live only in model.safetensors
+        from safetensors.torch import load_file
+        if not wpath.exists() or _sha256(wpath) != state["weights_sha256"]:
+            raise GlyphvecError("weights do not match the resume state (checksum differs); "
+                                "the checkpoint is damaged", wpath)
+        state["model"] = load_file(str(wpath))
+    try:
+        m.load_state_dict(state["model"])
+        opt.load_state_dict(state["optimizer"])
+    except (RuntimeError, ValueError, KeyError) as e:
+        raise GlyphvecError(f"checkpoint does not fit this model ({str(e)[:120]})",
+                            rpath) from None
     batches.load_state(state["data"])
     torch.set_rng_state(state["rng_cpu"])
     if "rng_cuda" in state and torch.cuda.is_available():
         torch.cuda.set_rng_state_all(state["rng_cuda"])
-    return int(state["step"]), dict(state.get("best", {}))
+    step = int(state["step"])
+    if not wpath.exists() or _sha256(wpath) != state["weights_sha256"]:
+        # killed between the two writes, or the weights file was changed: the resume
+        # state is complete, so the weights file is rewritten from it
+        from .io import atomic_write_bytes
+        from .model import weights_bytes
+        atomic_write_bytes(wpath, weights_bytes(m, {"step": str(step)}))
+    _truncate_log(run, step)
+    return step, dict(state.get("best", {}))
+
+
+def _state_digest(state) -> str:
+    """sha256 over every tensor's bytes and every other value of a resume state (all but
+    its own ``digest``), in a fixed order: torch.load does not check the zip's CRCs."""
+    h = hashlib.sha256()
+
+    def walk(x):
+        if isinstance(x, torch.Tensor):
+            t = x.detach().cpu().contiguous()
+            h.update(f"T{t.dtype}{tuple(t.shape)}".encode())
+            h.update(t.reshape(-1).view(torch.uint8).numpy().tobytes() if t.numel() else b"")
+        elif isinstance(x, dict):
+            for k in sorted(x, key=str):
+                if k != "digest":
+                    h.update(f"K{k!s}".encode())
+                    walk(x[k])
+        elif isinstance(x, (list, tuple)):
+            h.update(f"L{len(x)}".encode())
+            for v in x:
+                walk(v)
+        else:
+            h.update(f"V{x!r}".encode())
+    walk(state)
+    return h.hexdigest()
+
+
+def _truncate_log(run: Path, step: int) -> None:
+    """Drop log rows past the checkpoint (written after it, before a kill)."""
+    path = run / "log.csv"
+    if not path.exists():
+        return
+    lines = path.read_text().splitlines(keepends=True)
+    keep = lines[:1] + [ln for ln in lines[1:] if int(ln.split(",", 1)[0]) <= step]
+    if len(keep) != len(lines):
+        from .io import atomic_write_text
+        atomic_write_text(path, "".join(keep))
 
 
 # -- logs --------------------------------------------------------------------------------
@@ -331,6 +395,9 @@ def train(cfg: TrainConfig, resume: bool = False, progress: bool = True) -> dict
     run = Path(cfg.out)
     if rank == 0:
         run.mkdir(parents=True, exist_ok=True)
+        for stale in run.glob(".*.tmp*"):  # temporaries of a run killed mid-write
+            if stale.is_file():
+                stale.unlink()
     data = GlyphData(Path(cfg.data), "train")
     val = GlyphData(Path(cfg.data), "val")
     if len(data) == 0:

@@ -83,12 +83,50 @@ def test_train_and_resume_exactly(tiny_data, tmp_path):
 def test_damaged_checkpoint_refused(tiny_data, tmp_path):
     a = tmp_path / "a"
     assert _train(tiny_data, a, 2).exit_code == 0
-    w = a / "model.safetensors"
+    w = a / "resume.pt"
     data = bytearray(w.read_bytes())
-    data[-10] ^= 0xFF
+    data[len(data) // 2] ^= 0xFF  # inside a stored tensor: the zip's CRC catches it
     w.write_bytes(bytes(data))
     r = _train(tiny_data, a, 4, "--resume")
-    assert r.exit_code == 1 and "checksum" in r.output
+    assert r.exit_code == 1 and "damaged" in r.output and "resume.pt" in r.output
+
+
+def test_kill_9_then_resume_continues_exactly(tiny_data, tmp_path):
+    """SIGKILL at arbitrary moments (between or inside checkpoint writes), then --resume:
+    the run ends bit-identical to one that was never interrupted."""
+    import signal
+    import time
+    ref, run_dir = tmp_path / "ref", tmp_path / "killed"
+
+    def args(out):
+        return [sys.executable, "-m", "glyphvec.cli", "-q", "train", "--data", str(tiny_data),
+                "--out", str(out), "--steps", "30", "--batch", "4", "--ckpt-every", "1",
+                "--val-every", "1000", "--width", "8,16", "--threads", "1"]
+    env = dict(os.environ, OMP_NUM_THREADS="1")
+    r = subprocess.run(args(ref), env=env, capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    for delay in (0.0, 0.013, 0.037):
+        extra = ["--resume"] if (run_dir / "resume.pt").exists() else []
+        p = subprocess.Popen(args(run_dir) + extra, env=env, stdout=subprocess.DEVNULL,
+                             stderr=subprocess.DEVNULL)
+        # wait until this process has written a checkpoint of its own, then kill it
+        # without warning a little later (mid-step or mid-write)
+        ck = run_dir / "resume.pt"
+        seen = ck.stat().st_mtime_ns if ck.exists() else 0
+        t0 = time.time()
+        while time.time() - t0 < 60 and (not ck.exists() or ck.stat().st_mtime_ns == seen):
+            time.sleep(0.005)
+        time.sleep(delay)
+        p.send_signal(signal.SIGKILL)
+        p.wait()
+    r = subprocess.run(args(run_dir) + ["--resume"], env=env, capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    wa, wb = load_file(ref / "model.safetensors"), load_file(run_dir / "model.safetensors")
+    for key in wa:
+        assert np.array_equal(wa[key].numpy(), wb[key].numpy()), key
+    steps = [int(ln.split(",")[0]) for ln in (run_dir / "log.csv").read_text().splitlines()[1:]]
+    assert steps == sorted(set(steps))  # no row logged twice across the kills
+    assert not [q for q in run_dir.iterdir() if "tmp" in q.name]
 
 
 def test_ddp_two_cpu_processes(tiny_data, tmp_path):
