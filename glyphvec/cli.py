@@ -665,5 +665,28 @@ def repair(images, out, letter, model, force, refine_steps):
         sys.exit(1)
 
 
+# -- explore -----------------------------------------------------------------------------
+@main.command()
+@click.option("--index", "index_path", required=True, type=click.Path(path_type=Path))
+@click.option("--port", default=8765, show_default=True, type=click.IntRange(0, 65535))
+@click.option("--host", default="127.0.0.1", show_default=True,
+              help="Interface to bind (loopback by default; the page has no login).")
+@click.option("--model", "model", default=None, type=click.Path(path_type=Path))
+@handle_errors
+def explore(index_path, port, host, model):
+    """Browse an index by dragging a glyph's control points (a local web page)."""
+    from .explore import serve
+    from .library import Library
+    from .predict import Predictor
+    lib = Library.load(index_path)
+    srv = serve(lib, Predictor(model), host, port)
+    h, p = srv.server_address[:2]
+    click.echo(f"glyphvec explore: http://{h}:{p}/  (Ctrl-C to stop)", err=True)
+    try:
+        srv.serve_forever()
+    finally:
+        srv.server_close()
+
+
 if __name__ == "__main__":  # pragma: no cover
     main()

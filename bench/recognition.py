@@ -1,0 +1,49 @@
+"""Letter recognition accuracy of a model's classifier on a dataset split.
+
+    python bench/recognition.py --data DATA [--split val] [--model M]
+
+Every glyph of the split (held-out families for ``val``), rasters as stored in the
+dataset; prints overall accuracy, the worst letters and the most common confusions.
+"""
+from __future__ import annotations
+
+import argparse
+import sys
+from collections import Counter
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+
+
+def main():
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--data", required=True)
+    ap.add_argument("--split", default="val")
+    ap.add_argument("--model", default=None)
+    ap.add_argument("--batch", type=int, default=256)
+    args = ap.parse_args()
+    from glyphvec.dataset import GlyphData
+    from glyphvec.predict import Predictor
+    data = GlyphData(Path(args.data), args.split)
+    pred = Predictor(args.model, "cpu")
+    truth, guess = [], []
+    for lo in range(0, len(data), args.batch):
+        items = [data.get(i) for i in range(lo, min(lo + args.batch, len(data)))]
+        res = pred.recognise([it["raster"] for it in items])
+        truth += [data.alphabet[int(it["letter"])] for it in items]
+        guess += [c for c, _ in res]
+    truth, guess = np.array(truth), np.array(guess)
+    acc = float((truth == guess).mean())
+    per = {c: float((guess[truth == c] == c).mean()) for c in sorted(set(truth))}
+    worst = sorted(per.items(), key=lambda kv: kv[1])[:5]
+    conf = Counter((t, g) for t, g in zip(truth, guess) if t != g).most_common(5)
+    print(f"Command: `python bench/recognition.py {' '.join(sys.argv[1:])}`\n")
+    print(f"{len(truth)} glyphs of split {args.split}: accuracy **{100 * acc:.2f}%**; "
+          f"worst letters: " + ", ".join(f"{c} {100 * a:.1f}%" for c, a in worst)
+          + "; most common confusions: " + ", ".join(f"{t}→{g} ×{n}" for (t, g), n in conf))
+
+
+if __name__ == "__main__":
+    main()
