@@ -121,12 +121,12 @@ def main():
         t_net = time.perf_counter() - t0
         runs = {"network": (net, t_net)}
         t0 = time.perf_counter()
-        runs["refined"] = (refined(net, [s.outline for s in S], None), t_net +
+        runs["refined"] = (refined(net, [s.outline for s in S], None, pred=pred), t_net +
                            time.perf_counter() - t0)
         for t in tols:
             t0 = time.perf_counter()
-            runs[f"adaptive {t:g} px"] = (refined(net, [s.outline for s in S], None, t),
-                                          t_net + time.perf_counter() - t0)
+            ad = refined(net, [s.outline for s in S], None, t, pred=pred)
+            runs[f"adaptive {t:g} px"] = (ad, t_net + time.perf_counter() - t0)
         for m, (curves, secs) in runs.items():
             for s, cs in zip(S, curves):
                 sc = score(s.outline, cs.outline())

@@ -73,14 +73,16 @@ def _normals_at(seg, idx, t):
     return n / n.norm(dim=-1, keepdim=True).clamp(min=1e-9)
 
 
-def refine_points(points, nxt, mask, outlines, cfg: RefineConfig | None = None):
-    """Core: ``points`` (B, C, 2, 2), ``nxt``/``mask`` (B, C) → refined points (numpy)."""
+def refine_points(points, nxt, mask, outlines, cfg: RefineConfig | None = None,
+                  return_loss: bool = False):
+    """Core: ``points`` (B, C, 2, 2), ``nxt``/``mask`` (B, C) → refined points (numpy),
+    and with ``return_loss`` the last step's loss per sample (canvas units)."""
     cfg = cfg or RefineConfig()
     dt = torch.float64
     p = torch.tensor(points, dtype=dt, requires_grad=True)
     nxt_t, mask_t = torch.as_tensor(nxt), torch.as_tensor(mask)
     if cfg.steps <= 0:
-        return p.detach().numpy()
+        return (p.detach().numpy(), None) if return_loss else p.detach().numpy()
     tseg, tvalid = _pad_targets(outlines)
     truth = torch.tensor(np.stack([sample_segments(o.segments, cfg.truth_samples)
                                    for o in outlines]), dtype=dt)  # (B, T, 2)
@@ -126,17 +128,53 @@ def refine_points(points, nxt, mask, outlines, cfg: RefineConfig | None = None):
             loss = loss + cfg.align_weight * (1 - dot * dot).mean(1)
         opt.zero_grad(set_to_none=True)
         loss.sum().backward()
+        last = loss.detach()
         with torch.no_grad():
             p.grad[~mask_t] = 0
         opt.step()
-    return p.detach().numpy()
+    return (p.detach().numpy(), last.numpy()) if return_loss else p.detach().numpy()
 
 
-def refine(curves: list[CurveSet], outlines, cfg: RefineConfig | None = None) -> list[CurveSet]:
-    """Refine ``curves`` (canvas units) against the glyphs' true ``outlines`` (canvas)."""
+#: A glyph whose refined loss (≈ the two directional mean distances, canvas units) is above
+#: this is refined again from its template, and the better of the two kept.
+RETRY_LOSS = 0.75 / 128
+
+
+def refine(curves: list[CurveSet], outlines, cfg: RefineConfig | None = None,
+           templates: list[np.ndarray] | None = None) -> list[CurveSet]:
+    """Refine ``curves`` (canvas units) against the glyphs' true ``outlines`` (canvas).
+
+    With ``templates`` (each glyph's template points), a glyph that ends in a poor local
+    minimum (a tangled loop: loss above ``RETRY_LOSS``) is refined once more from its
+    template placed on the glyph's box, and the result with the lower loss is kept."""
     cfg = cfg or RefineConfig()
     if not curves or cfg.steps <= 0:
         return curves
+    if templates is not None:
+        pts, nxt, mask = _pack(curves)
+        out, loss = refine_points(pts, nxt, mask, outlines, cfg, return_loss=True)
+        bad = [i for i in range(len(curves)) if loss[i] > RETRY_LOSS]
+        if bad:
+            tp = np.full_like(pts[bad], 0.5)
+            for j, i in enumerate(bad):
+                n = curves[i].topology.n_curves
+                tp[j, :n] = _on_box(np.asarray(templates[i], np.float64).reshape(n, 2, 2),
+                                    outlines[i])
+            out2, loss2 = refine_points(tp, nxt[bad], mask[bad], [outlines[i] for i in bad],
+                                        cfg, return_loss=True)
+            for j, i in enumerate(bad):
+                if loss2[j] < loss[i]:
+                    out[i] = out2[j]
+        return [CurveSet(out[i, :cs.topology.n_curves], cs.topology, None, cs.transform,
+                         cs.character, cs.template, cs.origin) for i, cs in enumerate(curves)]
+    pts, nxt, mask = _pack(curves)
+    out = refine_points(pts, nxt, mask, outlines, cfg)
+    return [CurveSet(out[i, :cs.topology.n_curves], cs.topology, None, cs.transform,
+                     cs.character, cs.template, cs.origin) for i, cs in enumerate(curves)]
+
+
+def _pack(curves: list[CurveSet]):
+    """Padded (B, C_max, 2, 2) points, next index and mask of a list of curve sets."""
     c_max = max(cs.topology.n_curves for cs in curves)
     B = len(curves)
     pts = np.full((B, c_max, 2, 2), 0.5)
@@ -145,11 +183,17 @@ def refine(curves: list[CurveSet], outlines, cfg: RefineConfig | None = None) ->
     for i, cs in enumerate(curves):
         n = cs.topology.n_curves
         pts[i, :n] = cs.points
-        nx, mk = cs.topology.padded(c_max)
-        nxt[i], mask[i] = nx, mk
-    out = refine_points(pts, nxt, mask, outlines, cfg)
-    return [CurveSet(out[i, :cs.topology.n_curves], cs.topology, None, cs.transform,
-                     cs.character, cs.template, cs.origin) for i, cs in enumerate(curves)]
+        nxt[i], mask[i] = cs.topology.padded(c_max)
+    return pts, nxt, mask
+
+
+def _on_box(points: np.ndarray, outline) -> np.ndarray:
+    """Template points moved and scaled so their box is the outline's box."""
+    flat = points.reshape(-1, 2)
+    lo, hi = flat.min(0), flat.max(0)
+    x0, y0, x1, y1 = outline.bounds()
+    s = np.array([x1 - x0, y1 - y0]) / np.maximum(hi - lo, 1e-9)
+    return ((flat - lo) * s + [x0, y0]).reshape(points.shape)
 
 
 def curve_errors(cs: CurveSet, truth, res: int = 128, samples: int = 32,
@@ -182,13 +226,13 @@ def curve_errors(cs: CurveSet, truth, res: int = 128, samples: int = 32,
 
 def adaptive(curves: list[CurveSet], outlines, max_error_px: float,
              cfg: RefineConfig | None = None, max_curves: int = 96,
-             rounds: int = 6) -> list[CurveSet]:
+             rounds: int = 6, templates=None) -> list[CurveSet]:
     """Refine, then split every curve whose local error exceeds ``max_error_px`` at its
     worst point and refine again, until all curves are within it, a glyph reaches
     ``max_curves`` curves, or ``rounds`` rounds are done."""
     cfg = cfg or RefineConfig()
     again = RefineConfig(**{**cfg.__dict__, "steps": max(cfg.steps // 2, 1)})
-    cur = refine(curves, outlines, cfg)
+    cur = refine(curves, outlines, cfg, templates)
     for _ in range(rounds):
         todo = []
         for i, (cs, o) in enumerate(zip(cur, outlines)):

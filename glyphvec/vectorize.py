@@ -25,16 +25,18 @@ def char_file(ch: str) -> str:
 
 
 def refined(curves, targets, steps: int | None, max_error: float | None = None,
-            max_curves: int = 96):
+            max_curves: int = 96, pred=None):
     """The curves refined against their targets (canvas outlines); ``steps=0``: as given.
-    With ``max_error`` (pixels at 128²), curves are split until each is within it."""
+    With ``max_error`` (pixels at 128²), curves are split until each is within it.  With
+    ``pred``, a glyph stuck in a poor fit is retried from its template."""
     from .refine import RefineConfig, adaptive, refine
     cfg = RefineConfig() if steps is None else RefineConfig(steps=steps)
     if cfg.steps <= 0:
         return curves
+    tpl = [pred.template(cs.character) for cs in curves] if pred is not None else None
     if max_error:
-        return adaptive(curves, targets, max_error, cfg, max_curves)
-    return refine(curves, targets, cfg)
+        return adaptive(curves, targets, max_error, cfg, max_curves, templates=tpl)
+    return refine(curves, targets, cfg, templates=tpl)
 
 
 def vectorize_font(pred, path: Path, out: Path, letters: str, force: bool,
@@ -64,7 +66,8 @@ def vectorize_font(pred, path: Path, out: Path, letters: str, force: bool,
         raise GlyphvecError("no glyph of the requested letters could be vectorised", path)
     curves = pred.curves([s.raster for s in samples], [s.char for s in samples],
                          [s.transform for s in samples])
-    curves = refined(curves, [s.outline for s in samples], refine_steps, max_error)
+    curves = refined(curves, [s.outline for s in samples], refine_steps, max_error,
+                     pred=pred)
     info = src.info
     glyphs = [(s.char, cs.outline("source"), s.advance) for s, cs in zip(samples, curves)]
     if "ufo" in formats:
@@ -112,7 +115,8 @@ def vectorize_image(pred, path: Path, out: Path, letter: str | None, force: bool
     cs = pred.curves([s.ink], [ch], [s.transform])[0]
     if refine_steps != 0:
         from .trace import iso_outline
-        cs = refined([cs], [iso_outline(s.full, s.transform)], refine_steps, max_error)[0]
+        cs = refined([cs], [iso_outline(s.full, s.transform)], refine_steps, max_error,
+                     pred=pred)[0]
     outline = cs.outline("source")  # image pixels, y down
     if "svg" in formats:
         write_svg(svg_path, glyph_svg(outline, image_size=s.size))

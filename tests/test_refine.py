@@ -79,3 +79,20 @@ def test_iso_outline_drops_specks_and_robust_refinement_ignores_far_ink():
     plain = refine([cs], [target], RefineConfig(steps=60))[0]
     drift = lambda c: np.abs(c.points[:, 0] - pts[:, 0]).max() * 128  # noqa: E731
     assert drift(robust) < 1.5 < drift(plain)
+
+
+def test_a_tangled_start_is_retried_from_the_template(quad_font):
+    from glyphvec.curves import CurveSet
+    s = sample_glyph(FontSource(quad_font).glyph("D"))
+    tpl = letter_templates()["D"].curves
+    rng = np.random.default_rng(1)
+    scrambled = tpl.points.copy()
+    scrambled[:15] = scrambled[rng.permutation(15)]  # the outer loop's points shuffled
+    bad = CurveSet(scrambled, tpl.topology)
+    cfg = RefineConfig(steps=60)
+    plain = refine([bad], [s.outline], cfg)[0]
+    retried = refine([bad], [s.outline], cfg, templates=[tpl.points])[0]
+    e_plain = chamfer_px(s.outline, plain.outline())
+    e_retry = chamfer_px(s.outline, retried.outline())
+    assert e_retry < 0.5 < e_plain, (e_plain, e_retry)
+    assert retried.topology == bad.topology
