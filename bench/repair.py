@@ -72,7 +72,7 @@ def main():
     ap.add_argument("--out", default="docs/repair.md")
     ap.add_argument("--seed", type=int, default=0)
     args = ap.parse_args()
-    from glyphvec.apps import repair_curves
+    from glyphvec.apps import repair_batch
     from glyphvec.predict import Predictor
     pred = Predictor(args.model, "cpu")
     rng = np.random.default_rng(args.seed)
@@ -88,12 +88,13 @@ def main():
         except Exception as e:
             print(f"{path}: skipped ({e})", file=sys.stderr)
             continue
-        for s in S:
-            for kind in KINDS:
-                r = s.raster if kind == "clean" else corrupt(s.raster, kind, rng)
-                cs = repair_curves(pred, r, s.transform, s.char)
+        for kind in KINDS:
+            R = [s.raster if kind == "clean" else corrupt(s.raster, kind, rng) for s in S]
+            tr, ch = [s.transform for s in S], [s.char for s in S]
+            rep = repair_batch(pred, R, tr, ch)
+            net = pred.curves(R, ch, tr)
+            for s, r, cs, cs0 in zip(S, R, rep, net):
                 err[("glyphvec repair", kind)].append(score(s.outline, cs.outline())["chamfer_px"])
-                cs0 = pred.curves([r], [s.char], [s.transform])[0]
                 err[("glyphvec network only", kind)].append(
                     score(s.outline, cs0.outline())["chamfer_px"])
                 o, _ = potrace_outline(r, 1, tmp)

@@ -171,22 +171,36 @@ def repair_curves(pred, raster, transform, ch, full=None, steps: int = REPAIR_ST
                   robust_px: float = REPAIR_ROBUST_PX) -> CurveSet:
     """The network's curves for a damaged raster, refined robustly against its 0.5
     iso-contour (``full``: the source image ink, else the raster itself)."""
+    return repair_batch(pred, [raster], [transform], [ch], [full], steps, robust_px)[0]
+
+
+def repair_batch(pred, rasters, transforms, chars, fulls=None, steps: int = REPAIR_STEPS,
+                 robust_px: float = REPAIR_ROBUST_PX) -> list[CurveSet]:
+    """``repair_curves`` for many glyphs in one batch (one network pass, one refinement)."""
     from .frame import Transform
     from .refine import RefineConfig, refine
     from .trace import iso_outline
-    cs = pred.curves([raster], [ch], [transform])[0]
+    curves = pred.curves(rasters, chars, transforms)
     if steps <= 0:
-        return cs
-    if full is None:
-        ink = np.asarray(raster, np.float32) / (255.0 if np.asarray(raster).dtype == np.uint8
-                                                else 1.0)
-        target = iso_outline(ink, Transform(1.0 / ink.shape[1], 1.0 / ink.shape[0], 0, 0),
-                             min_area=REPAIR_SPECK_PX2 / 128 ** 2)
-    else:
-        target = iso_outline(full, transform, min_area=REPAIR_SPECK_PX2 / 128 ** 2)
-    if not target.contours:
-        return cs
-    return refine([cs], [target], RefineConfig(steps=steps, robust_px=robust_px))[0]
+        return curves
+    targets = []
+    for k, (raster, transform) in enumerate(zip(rasters, transforms)):
+        full = fulls[k] if fulls is not None else None
+        if full is None:
+            ink = np.asarray(raster, np.float32) / (
+                255.0 if np.asarray(raster).dtype == np.uint8 else 1.0)
+            targets.append(iso_outline(ink, Transform(1.0 / ink.shape[1], 1.0 / ink.shape[0],
+                                                      0, 0),
+                                       min_area=REPAIR_SPECK_PX2 / 128 ** 2))
+        else:
+            targets.append(iso_outline(full, transform, min_area=REPAIR_SPECK_PX2 / 128 ** 2))
+    todo = [k for k, t in enumerate(targets) if t.contours]
+    if todo:
+        done = refine([curves[k] for k in todo], [targets[k] for k in todo],
+                      RefineConfig(steps=steps, robust_px=robust_px))
+        for k, cs in zip(todo, done):
+            curves[k] = cs
+    return curves
 
 
 def repair_image(pred, path: Path, out: Path, letter: str | None, force: bool = False,
