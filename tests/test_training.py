@@ -407,3 +407,28 @@ def test_font_files_out_pass_ots_render_like_the_ufo_and_are_reproducible(
     r = run("vectorize", quad_font, "-o", tmp_path / "bad", "--model", tiny_model,
             "--format", "svg,pdf")
     assert r.exit_code == 2 and "pdf" in r.output
+
+
+def test_dataset_build_interrupted_resumes_only_what_is_missing(tmp_path, monkeypatch,
+                                                                box_font, quad_font, cff_font):
+    import shutil
+    from glyphvec import dataset
+    monkeypatch.setattr(dataset, "SHARD_FACES", 1)  # one shard per face
+    src = tmp_path / "src"
+    src.mkdir()
+    for f in (box_font, quad_font, cff_font):
+        (src / f.name).write_bytes(f.read_bytes())
+    out = tmp_path / "ds"
+    full = dataset.build([src], out, LETTERS, field_res=16, progress=False)
+    shards = sorted((out / "shards").iterdir())
+    assert len(shards) == 3
+    # as if killed while building the second shard: it and index.json never landed,
+    # and a half-written temporary is lying around
+    shutil.rmtree(shards[1])
+    (out / "index.json").unlink()
+    (out / "shards" / ".00001.tmpdir").mkdir()
+    kept = {p.name: p.stat().st_mtime_ns for p in (shards[0], shards[2])}
+    again = dataset.build([src], out, LETTERS, field_res=16, progress=False)
+    assert again == full
+    assert {p.name: p.stat().st_mtime_ns for p in (shards[0], shards[2])} == kept
+    assert (out / "shards" / shards[1].name / "done.json").exists()
