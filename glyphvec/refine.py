@@ -12,8 +12,9 @@ evaluate it by quadrature on the curves: ``truth_samples`` points per glyph by a
 on the true outline (distance to the predicted curves by the analytic kernel), and
 ``curve_samples`` points per predicted curve, weighted by their share of its arc length
 (distance to the true outline by the same kernel).  That is the same loss without the
-band's blur, ~20× cheaper than a 128² grid, and it reaches curves that have strayed further
-than the band from the outline, which on the grid get no gradient (docs/accuracy.md).
+band's blur, with far fewer distance evaluations (512 + 12 per curve points, against 16,384
+grid points at 128²), and it reaches curves that have strayed further than the band from
+the outline, which on the grid get no gradient (docs/design.md has the comparison).
 Optionally the normal-alignment term on the same samples.
 """
 from __future__ import annotations
@@ -49,7 +50,7 @@ def _pad_targets(outlines) -> tuple[torch.Tensor, torch.Tensor]:
         k = len(o.segments)
         seg[i, :k] = o.segments
         valid[i, :k] = True
-        if k < n:  # pad with a copy of a real segment: never wins, never hurts
+        if k < n:  # padding (masked out by ``valid``): a copy of a real segment
             seg[i, k:] = o.segments[0]
     return torch.tensor(seg), torch.tensor(valid)
 

@@ -115,8 +115,9 @@ def vectorize_image(pred, path: Path, out: Path, letter: str | None, force: bool
     cs = pred.curves([s.ink], [ch], [s.transform])[0]
     if refine_steps != 0:
         from .trace import iso_outline
-        cs = refined([cs], [iso_outline(s.full, s.transform)], refine_steps, max_error,
-                     pred=pred)[0]
+        target = iso_outline(s.full, s.transform)
+        if target.contours:
+            cs = refined([cs], [target], refine_steps, max_error, pred=pred)[0]
     outline = cs.outline("source")  # image pixels, y down
     if "svg" in formats:
         write_svg(svg_path, glyph_svg(outline, image_size=s.size))
