@@ -120,6 +120,9 @@ def mix_glyphs(pred, style: Path, structure: Path, ch: str, out: Path, force: bo
     if not force and any(p.exists() for p in paths):
         raise GlyphvecError(f"output {paths[0]} exists (use --force to overwrite)", out)
     qs = load_query(pred, str(style), ch)
+    if qs.outline is None:
+        raise GlyphvecError("--style must be a font: its real outline is what is warped",
+                            style)
     qt = load_query(pred, str(structure), ch)
     warped = mix_outline(pred, qs, qt)
     src_units = warped.transformed(qs.transform.inverse())
@@ -128,6 +131,9 @@ def mix_glyphs(pred, style: Path, structure: Path, ch: str, out: Path, force: bo
     write_ufo(build_ufo([(ch, src_units, qs.advance)], info, " mix"), paths[1], overwrite=force)
     if grid:
         fonts = [load_query(pred, str(f), ch) for f in grid]
+        for f, q in zip(grid, fonts):
+            if q.outline is None:
+                raise GlyphvecError("--grid takes fonts", f)
         n = len(fonts)
         from PIL import Image
         tile = 128

@@ -49,16 +49,19 @@ class Library:
     model: dict = field(default_factory=dict)
 
     def __len__(self) -> int:
+        self.flush()
         return len(self.letter)
 
     # -- building ----------------------------------------------------------------------
-    def has_face(self, file, face_index, size: int, mtime: float) -> bool:
-        return any((f["file"], f["face_index"]) == (str(file), int(face_index))
-                   and f["size"] == size and abs(f["mtime"] - mtime) < 1e-3
-                   for f in self.faces)
+    def face_keys(self) -> set:
+        """(file, face index, size, mtime) of every indexed face: what ``build`` skips."""
+        return {(f["file"], int(f["face_index"]), int(f["size"]), round(f["mtime"], 3))
+                for f in self.faces}
 
     def add(self, face: dict, chars: list[str], points: list[np.ndarray], dim: int) -> None:
-        """Add one face's glyphs: ``points[i]`` (C, 2, 2) canvas control points."""
+        """Add one face's glyphs: ``points[i]`` (C, 2, 2) canvas control points.  Rows are
+        gathered and joined to the arrays by ``flush`` (saving flushes), so building a
+        large index does not copy the arrays once per face."""
         if self.vectors.shape[1] not in (0, dim):
             raise ValueError(f"index has {self.vectors.shape[1]} numbers per glyph, the model "
                              f"{dim}: build a new index for this model")
@@ -69,14 +72,24 @@ class Library:
             v = np.asarray(p, np.float32).reshape(-1)
             rows[i, :len(v)] = v
             self.curves[ch] = len(v) // 4
+        pend = self.__dict__.setdefault("_pending", [])
+        pend.append((rows, np.array([ord(c) for c in chars], np.int32),
+                     np.full(len(chars), k, np.int32)))
+
+    def flush(self) -> None:
+        pend = self.__dict__.pop("_pending", [])
+        if not pend:
+            return
+        dim = pend[0][0].shape[1]
         old = self.vectors if self.vectors.size else np.zeros((0, dim), np.float32)
-        self.vectors = np.concatenate([old, rows])
-        self.letter = np.concatenate([self.letter, [ord(c) for c in chars]]).astype(np.int32)
-        self.face = np.concatenate([self.face, np.full(len(chars), k)]).astype(np.int32)
+        self.vectors = np.concatenate([old] + [p[0] for p in pend])
+        self.letter = np.concatenate([self.letter] + [p[1] for p in pend]).astype(np.int32)
+        self.face = np.concatenate([self.face] + [p[2] for p in pend]).astype(np.int32)
 
     # -- files -------------------------------------------------------------------------
     def save(self, path) -> None:
         from .io import atomic_write_bytes
+        self.flush()
         meta = {"format": FORMAT, "faces": self.faces, "curves": self.curves,
                 "model": self.model, "sha256": _digest(self.vectors, self.letter, self.face)}
         buf = io.BytesIO()
@@ -107,6 +120,7 @@ class Library:
     def search(self, char: str, query: np.ndarray, k: int = 7,
                exclude: tuple | None = None) -> list[tuple[int, float]]:
         """The k nearest glyphs of ``char`` to ``query`` (C, 2, 2): (row, distance)."""
+        self.flush()
         rows = np.flatnonzero(self.letter == ord(char))
         if exclude is not None:
             rows = np.array([r for r in rows if (self.faces[self.face[r]]["file"],
@@ -121,6 +135,7 @@ class Library:
         return [(int(rows[i]), float(d[i])) for i in order]
 
     def points(self, row: int) -> np.ndarray:
+        self.flush()
         ch = chr(int(self.letter[row]))
         n = int(self.curves[ch])
         return self.vectors[row, :4 * n].astype(np.float64).reshape(n, 2, 2)
@@ -191,6 +206,7 @@ def build_index(paths, out: Path, model=None, device="auto", letters=None, add=F
     if not files:
         raise GlyphvecError("no font files found", ", ".join(map(str, paths)))
     items, failed = [], []
+    done = lib.face_keys()
     for f in files:
         try:
             st = f.stat()
@@ -199,7 +215,7 @@ def build_index(paths, out: Path, model=None, device="auto", letters=None, add=F
             failed.append(f"{f}: {e}")
             continue
         for fi in range(n):
-            if not lib.has_face(f, fi, st.st_size, st.st_mtime):
+            if (str(f), fi, int(st.st_size), round(st.st_mtime, 3)) not in done:
                 items.append((f, fi, st.st_size, st.st_mtime))
     mpath = Path(model) if model else DEFAULT_MODEL
     _winit(model, device, letters, worker=False)
