@@ -16,6 +16,9 @@ import sys
 import time
 from pathlib import Path
 
+#: Every variant: the default model's schedule (docs/training.md), no letter classifier.
+COMMON = ["--template-hold", "100", "--template-decay", "100", "--lr-schedule", "cosine",
+          "--no-classifier"]
 VARIANTS = {
     "full": [],
     "no-surface": ["--no-surface"],
@@ -42,7 +45,7 @@ def main():
         run = runs / name
         cmd = ["glyphvec", "-q", "train", "--data", args.data, "--out", str(run), "--steps",
                str(args.steps), "--lr", args.lr, "--val-every", str(args.steps),
-               *VARIANTS[name]]
+               *COMMON, *VARIANTS[name]]
         done = False
         if (run / "resume.pt").exists():
             import torch
@@ -57,13 +60,14 @@ def main():
         res_file = run / "eval-val-sans.json"
         subprocess.run(["glyphvec", "-q", "eval", "--model", str(run / "model.safetensors"),
                         "--split", "val", "--data", args.data, "--class", "sans-serif",
-                        "--limit", str(args.faces), "--json", str(res_file)], check=True,
+                        "--limit", str(args.faces), "--no-refine", "--json", str(res_file)],
+                       check=True,
                        stdout=subprocess.DEVNULL)
         m = json.loads(res_file.read_text())["mean"]
         rows.append((name, " ".join(VARIANTS[name]) or "(none)", m, wall if not done else None))
     lines = ["# Ablations", "",
              f"Same budget for every variant: {args.steps} steps, batch 32, Adam lr {args.lr}, "
-             f"seed 0, on `{args.data}`; scored with `glyphvec eval --split val --class "
+             f"seed 0, `{' '.join(COMMON)}`, on `{args.data}`; scored with `glyphvec eval --split val --class "
              f"sans-serif --limit {args.faces}` (held-out families, one forward pass).", "",
              f"Command: `python bench/ablations.py --data {args.data} --runs {args.runs} "
              f"--steps {args.steps} --faces {args.faces}`", "",
