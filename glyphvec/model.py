@@ -143,8 +143,9 @@ class GlyphNet(nn.Module):
         self.register_buffer("tpl_next", N)
         self.register_buffer("tpl_mask", M)
 
-    def forward(self, image, letter):
-        """``image`` (B, 1, R, R) ink in [0, 1]; ``letter`` (B,) index into the alphabet.
+    def forward(self, image, letter, classify: bool | None = None):
+        """``image`` (B, 1, R, R) ink in [0, 1]; ``letter`` (B,) index into the alphabet;
+        ``classify``: also the letter classifier's logits (default: while training).
 
         Returns a dict: ``points`` (B, C, 2, 2), ``strokes`` (B, C), ``segments``
         (B, C, 3, 2), ``mask`` (B, C), ``template`` (B, C, 2, 2).
@@ -169,7 +170,7 @@ class GlyphNet(nn.Module):
         mask = self.tpl_mask[letter]
         out = {"points": points, "strokes": strokes, "mask": mask, "template": tpl,
                "segments": segments_from_points(points, nxt), "next": nxt}
-        if self.classifier is not None:
+        if self.classifier is not None and (self.training if classify is None else classify):
             out["letter_logits"] = self.classifier(image)
         return out
 

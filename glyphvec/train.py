@@ -179,7 +179,7 @@ def validate(model, data: GlyphData, cfg: TrainConfig, grid, res, device, step) 
     for lo in range(0, n, 64):
         b = collate([data.get(int(i)) for i in idx[lo: lo + 64]])
         b = {k: v.to(device) for k, v in b.items()}
-        out = model(b["image"], b["letter"])
+        out = model(b["image"], b["letter"], classify=True)
         _, terms = compute_loss(out, b, cfg, step, grid, res)
         for k, v in terms.items():
             sums[k] = sums.get(k, 0.0) + v * len(b["letter"])

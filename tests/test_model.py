@@ -34,13 +34,14 @@ def test_letter_classifier_sees_only_the_image():
     torch.manual_seed(0)
     m = GlyphNet(ModelConfig(widths=(8, 16), blocks=(1, 1))).eval()
     x = torch.rand(2, 1, 128, 128)
-    a = m(x, torch.tensor([0, 1]))["letter_logits"]
-    b = m(x, torch.tensor([5, 7]))["letter_logits"]
+    assert "letter_logits" not in m(x, torch.tensor([0, 1]))  # inference skips it
+    a = m(x, torch.tensor([0, 1]), classify=True)["letter_logits"]
+    b = m(x, torch.tensor([5, 7]), classify=True)["letter_logits"]
     assert a.shape == (2, 26) and torch.equal(a, b)  # the given letter does not leak in
     p = m.recognise(x)
     assert torch.allclose(p.sum(1), torch.ones(2)) and (p >= 0).all()
     plain = GlyphNet(ModelConfig(widths=(8, 16), blocks=(1, 1), classifier=False))
-    assert "letter_logits" not in plain(x, torch.tensor([0, 1]))
+    assert "letter_logits" not in plain(x, torch.tensor([0, 1]), classify=True)
     with pytest.raises(ValueError):
         plain.recognise(x)
 
