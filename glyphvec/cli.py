@@ -653,12 +653,18 @@ def repair(images, out, letter, model, force, refine_steps):
     check_out_dir(out)
     pred = Predictor(model)
     failures = 0
+    from tqdm import tqdm
+    bar = tqdm(total=len(images), unit="image", file=sys.stderr, desc="repair",
+               disable=Ctx.quiet or len(images) < 2)
     for p in images:
         try:
-            repair_image(pred, p, out, letter, force, log=log, steps=refine_steps)
+            repair_image(pred, p, out, letter, force, steps=refine_steps,
+                         log=lambda m: bar.write(m, file=sys.stderr))
         except (GlyphvecError, OSError, ValueError) as e:
             failures += 1
-            click.echo(f"glyphvec: error: {e}", err=True)
+            bar.write(f"glyphvec: error: {e}", file=sys.stderr)
+        bar.update(1)
+    bar.close()
     log(f"repaired {len(images) - failures} of {len(images)} images"
         + (f"; {failures} failed" if failures else ""))
     if failures:
