@@ -78,6 +78,8 @@ class Library:
 
     def flush(self) -> None:
         pend = self.__dict__.pop("_pending", [])
+        if pend:
+            self.__dict__.pop("_by_letter", None)
         if not pend:
             return
         dim = pend[0][0].shape[1]
@@ -121,17 +123,28 @@ class Library:
                exclude: tuple | None = None) -> list[tuple[int, float]]:
         """The k nearest glyphs of ``char`` to ``query`` (C, 2, 2): (row, distance)."""
         self.flush()
-        rows = np.flatnonzero(self.letter == ord(char))
+        cache = self.__dict__.setdefault("_by_letter", {})
+        if char not in cache:  # the letter's rows, contiguous: one pass per query
+            r = np.flatnonzero(self.letter == ord(char))
+            n = 4 * int(self.curves.get(char, 0))
+            cache[char] = (r, np.ascontiguousarray(self.vectors[r, :n]))
+        rows, mat = cache[char]
         if exclude is not None:
             rows = np.array([r for r in rows if (self.faces[self.face[r]]["file"],
                                                  self.faces[self.face[r]]["face_index"])
                              != exclude], dtype=np.int64)
+            mat = self.vectors[rows, :mat.shape[1]]
         if len(rows) == 0:
             return []
-        q = np.asarray(query, np.float64).reshape(-1)
-        n = len(q)
-        d = np.sqrt(((self.vectors[rows, :n].astype(np.float64) - q) ** 2).sum(1))
-        order = np.argsort(d, kind="stable")[:k]
+        q = np.asarray(query, np.float32).reshape(-1)
+        if len(q) != mat.shape[1]:
+            raise ValueError(f"query has {len(q) // 4} curves, the index's {char!r} "
+                             f"{mat.shape[1] // 4}")
+        diff = mat - q
+        d = np.sqrt(np.einsum("ij,ij->i", diff, diff, dtype=np.float64))
+        k = min(k, len(d))
+        part = np.argpartition(d, k - 1)[:k] if k < len(d) else np.arange(len(d))
+        order = part[np.lexsort((part, d[part]))]
         return [(int(rows[i]), float(d[i])) for i in order]
 
     def points(self, row: int) -> np.ndarray:
