@@ -104,7 +104,8 @@ def evaluate(items, model=None, against=None, letters=None, device="auto", log=p
                             "iou": float(np.mean([g["iou"] for g in v])), "n": len(v)}
                        for ch, v in sorted(per_letter.items())},
         "ms_per_glyph": (1000 * t_pred / n_pred) if n_pred else None,
-        "refine_s_per_font": (t_refine / len(fonts)) if n_pred and fonts else None,
+        "refine_s_per_font": (t_refine / len(fonts)) if n_pred and fonts and refine_steps != 0
+        else None,
         "refine_steps": refine_steps,
         "curves_per_glyph": (n_curves / n_pred) if n_pred else None,
     }
