@@ -168,24 +168,30 @@ def main():
 
 
 def plot(rows, path):
+    """Mean Chamfer against segments per glyph; numbered points, legend on the right."""
     from PIL import Image, ImageDraw
-    W, H, m = 720, 420, 60
+    W, H, m, legend = 980, 420, 60, 330
     img = Image.new("RGB", (W, H), "white")
     d = ImageDraw.Draw(img)
     xs = [r[4] for r in rows]
     ys = [r[1] for r in rows]
     x1, y1 = max(xs) * 1.1, max(ys) * 1.1
+    pw = W - legend - 2 * m
 
     def at(x, y):
-        return m + x / x1 * (W - 2 * m), H - m - y / y1 * (H - 2 * m)
-    d.rectangle([m, m, W - m, H - m], outline=(160, 160, 160))
-    for r in rows:
+        return m + x / x1 * pw, H - m - y / y1 * (H - 2 * m)
+    d.rectangle([m, m, m + pw, H - m], outline=(160, 160, 160))
+    for k, r in enumerate(rows, 1):
         x, y = at(r[4], r[1])
         col = (200, 60, 30) if r[0].startswith("potrace") else (30, 90, 200)
         d.ellipse([x - 4, y - 4, x + 4, y + 4], fill=col)
-        d.text((x + 6, y - 6), r[0], fill=col)
+        d.text((x + 6, y - 12), str(k), fill=col)
+        label = f"{k}  {r[0]}: {r[1]:.3f} px, {r[4]:.1f} segments".replace(
+            "²", "^2").replace("×", "x")
+        d.text((m + pw + 20, m + 18 * (k - 1)), label, fill=col)
     d.text((m, H - m + 10), f"segments per glyph (0 .. {x1:.0f})", fill=(0, 0, 0))
-    d.text((m, 20), f"mean Chamfer px (0 .. {y1:.2f})", fill=(0, 0, 0))
+    d.text((m, 20), f"mean Chamfer px (0 .. {y1:.2f}), held-out glyphs at 128^2",
+           fill=(0, 0, 0))
     img.save(path)
 
 
