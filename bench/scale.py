@@ -1,6 +1,6 @@
 """Throughput and peak memory of the batch commands on a large font collection.
 
-    python bench/scale.py CORPUS_DIR [--faces 1000] [--jobs 2] [--what index,vectorize]
+    python bench/scale.py CORPUS_DIR [--faces 1000] [--jobs 2] [--what index,vectorize,dataset]
 
 Picks ``--faces`` font files evenly spaced over the sorted list under CORPUS_DIR (symlinks
 in a temporary folder), runs each command as a subprocess and samples the resident memory
@@ -72,6 +72,9 @@ def main():
     for what in args.what.split(","):
         if what == "index":
             cmd = ["glyphvec", "-q", "index", str(src), "-o", str(tmp / "lib.gvidx"),
+                   "--jobs", str(args.jobs)]
+        elif what == "dataset":
+            cmd = ["glyphvec", "-q", "dataset", "build", str(src), "-o", str(tmp / "ds"),
                    "--jobs", str(args.jobs)]
         else:
             cmd = ["glyphvec", "-q", "vectorize", str(src), "-o", str(tmp / "out"),

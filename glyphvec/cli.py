@@ -484,8 +484,11 @@ def index_cmd(inputs, out, add, force, letters, model, device, jobs):
         out.unlink()
     from tqdm import tqdm
     bar = tqdm(unit="face", file=sys.stderr, desc="index", disable=Ctx.quiet, delay=1.0)
+    def total(n):
+        bar.total = n
+        bar.refresh()
     r = build_index(inputs, out, model, device, parse_letters(letters) if letters else None,
-                    add, jobs, progress=bar.update, log=log)
+                    add, jobs, progress=bar.update, log=log, on_total=total)
     bar.close()
     for msg in r["failed"]:
         log(f"glyphvec: warning: {msg}")

@@ -198,7 +198,8 @@ def _wface(item):
 
 
 def build_index(paths, out: Path, model=None, device="auto", letters=None, add=False,
-                jobs: int = 1, save_every: int = 25, progress=None, log=print) -> dict:
+                jobs: int = 1, save_every: int = 25, progress=None, log=print,
+                on_total=None) -> dict:
     """Index every face of the fonts under ``paths`` into ``out``.
 
     Resumable: progress is saved every ``save_every`` faces to ``out.partial``; running
@@ -230,6 +231,8 @@ def build_index(paths, out: Path, model=None, device="auto", letters=None, add=F
         for fi in range(n):
             if (str(f), fi, int(st.st_size), round(st.st_mtime, 3)) not in done:
                 items.append((f, fi, st.st_size, st.st_mtime))
+    if on_total:  # how many faces are left to do, for a progress bar with an ETA
+        on_total(len(items))
     mpath = Path(model) if model else DEFAULT_MODEL
     _winit(model, device, letters, worker=False)
     pred = _w["pred"]
