@@ -42,12 +42,15 @@ def tree_rss(pid: int) -> int:
 
 def measure(cmd: list[str]) -> tuple[float, int, int]:
     t0 = time.time()
-    p = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
-    peak = 0
-    while p.poll() is None:
-        peak = max(peak, tree_rss(p.pid))
-        time.sleep(0.2)
-    err = p.stderr.read()
+    # stderr to a file, not a pipe: a pipe nobody reads fills up and blocks the command
+    with tempfile.TemporaryFile("w+") as log:
+        p = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=log, text=True)
+        peak = 0
+        while p.poll() is None:
+            peak = max(peak, tree_rss(p.pid))
+            time.sleep(0.2)
+        log.seek(0)
+        err = log.read()
     if p.returncode not in (0, 1):
         sys.exit(f"{' '.join(cmd)} failed:\n{err[-2000:]}")
     return time.time() - t0, peak, p.returncode

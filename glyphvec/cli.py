@@ -513,7 +513,7 @@ def _sheet(pred, lib, q, hits, out):
             pass
         tiles.append(CurveSet(lib.points(row), pred.topologies[info["character"]]))
         rasters.append(ras)
-        labels.append(f"{info['family']} {info['style']} {dist:.3f}"[:28])
+        labels.append(f"{dist:.3f} {info['family']} {info['style']}"[:28])
     tile_sheet(tiles, out, tile=160, cols=min(len(tiles), 8), labels=labels, rasters=rasters)
 
 
