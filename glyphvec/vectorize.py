@@ -20,6 +20,18 @@ FORMATS = ("svg", "ufo", "json", "ttf", "otf")
 DEFAULT_FORMATS = ("svg", "ufo", "json")
 
 
+_RESERVED = {"CON", "PRN", "AUX", "NUL", *(f"COM{i}" for i in range(1, 10)),
+             *(f"LPT{i}" for i in range(1, 10))}
+
+
+def safe_stem(stem: str) -> str:
+    """An output name from a font's file stem: no path separators or control characters,
+    no leading dot, and not a name Windows reserves (``CON``, ``NUL``, ``COM1``...)."""
+    out = "".join("_" if (c in '/\\:*?"<>|' or ord(c) < 32) else c for c in stem).strip(" .")
+    out = out or "font"
+    return f"_{out}" if out.split(".")[0].upper() in _RESERVED else out
+
+
 def char_file(ch: str) -> str:
     return ch if ch.isascii() and ch.isalnum() else f"U+{ord(ch):04X}"
 
@@ -45,7 +57,7 @@ def vectorize_font(pred, path: Path, out: Path, letters: str, force: bool,
                    formats=DEFAULT_FORMATS) -> dict:
     """Vectorise one font; returns {"glyphs": n, "failed": [messages]}."""
     src = FontSource(path, font_number, location)
-    stem = path.stem if not font_number else f"{path.stem}-{font_number}"
+    stem = safe_stem(path.stem if not font_number else f"{path.stem}-{font_number}")
     ufo_path, folder = out / f"{stem}.ufo", out / stem
     fonts_out = {f: out / f"{stem}.{f}" for f in ("ttf", "otf") if f in formats}
     for p in [ufo_path, folder, *fonts_out.values()]:
@@ -105,7 +117,7 @@ def vectorize_image(pred, path: Path, out: Path, letter: str | None, force: bool
     ch = letter_for_image(path, letter)
     if ch is not None and not pred.has(ch):
         raise GlyphvecError(f"the model has no template for {ch!r}", path)
-    svg_path, json_path = out / f"{path.stem}.svg", out / f"{path.stem}.json"
+    svg_path, json_path = out / f"{safe_stem(path.stem)}.svg", out / f"{safe_stem(path.stem)}.json"
     if not force and (svg_path.exists() or json_path.exists()):
         raise GlyphvecError(f"output {svg_path} exists (use --force to overwrite)", path)
     s = load_image(path, invert=invert)

@@ -180,3 +180,11 @@ def test_directory_without_fonts_and_bad_output_paths(tmp_path, box_font, tiny_m
     _check(run("vectorize", box_font, "-o", out, "--model", tiny_model, "--no-refine"),
            "exists")
     assert (out / "Box-Regular" / "curves.json").read_bytes() == before
+
+
+def test_output_names_are_safe():
+    from glyphvec.vectorize import safe_stem
+    assert safe_stem("CON") == "_CON" and safe_stem("nul.regular") == "_nul.regular"
+    assert safe_stem("COM1") == "_COM1" and safe_stem("Console") == "Console"
+    assert safe_stem("..") == "font" and safe_stem(".hidden") == "hidden"
+    assert safe_stem("a:b*c") == "a_b_c" and "/" not in safe_stem("x\\\\y")
