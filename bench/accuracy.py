@@ -84,14 +84,20 @@ def faces_from(args):
     return items
 
 
-def main():
+def face_args(faces: int) -> argparse.ArgumentParser:
+    """The options that pick the glyphs (what ``faces_from`` reads), shared by the benches."""
     ap = argparse.ArgumentParser()
     ap.add_argument("fonts", nargs="*")
     ap.add_argument("--data")
     ap.add_argument("--split", default="val")
     ap.add_argument("--class", dest="cls", default="sans-serif")
-    ap.add_argument("--faces", type=int, default=20)
+    ap.add_argument("--faces", type=int, default=faces)
     ap.add_argument("--model", default=None)
+    return ap
+
+
+def main():
+    ap = face_args(20)
     ap.add_argument("--tolerances", default="0.5,0.25")
     ap.add_argument("--out", default="docs/accuracy.md")
     args = ap.parse_args()

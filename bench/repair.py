@@ -11,7 +11,6 @@ then robust refinement), the network alone, and potrace on the thresholded raste
 """
 from __future__ import annotations
 
-import argparse
 import sys
 import tempfile
 import time
@@ -22,7 +21,7 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from accuracy import faces_from, potrace_outline  # noqa: E402
+from accuracy import face_args, faces_from, potrace_outline  # noqa: E402
 from glyphvec.fonts import FontSource  # noqa: E402
 from glyphvec.metrics import score  # noqa: E402
 from glyphvec.sample import sample_glyph  # noqa: E402
@@ -62,13 +61,7 @@ KINDS = ("clean", "erase", "noise", "blur", "cut")
 
 
 def main():
-    ap = argparse.ArgumentParser()
-    ap.add_argument("fonts", nargs="*")
-    ap.add_argument("--data")
-    ap.add_argument("--split", default="val")
-    ap.add_argument("--class", dest="cls", default="sans-serif")
-    ap.add_argument("--faces", type=int, default=10)
-    ap.add_argument("--model", default=None)
+    ap = face_args(10)
     ap.add_argument("--out", default="docs/repair.md")
     ap.add_argument("--seed", type=int, default=0)
     args = ap.parse_args()
