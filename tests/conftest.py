@@ -283,3 +283,14 @@ def tiny_model(tiny_data, tmp_path_factory):
     return out / "model.safetensors"
 
 
+
+
+@pytest.fixture(scope="session")
+def small_index(tmp_path_factory, box_font, quad_font, cff_font, tiny_model):
+    """An index of the box, quad and CFF test fonts made with the tiny model."""
+    d = tmp_path_factory.mktemp("idxfonts")
+    for f in (box_font, quad_font, cff_font):
+        (d / f.name).write_bytes(f.read_bytes())
+    idx = d / "lib.gvidx"
+    assert cli_run("index", d, "-o", idx, "--model", tiny_model).exit_code == 0
+    return idx

@@ -7,20 +7,14 @@ import urllib.request
 
 import pytest
 
-from conftest import cli_run as run
 
 
 @pytest.fixture(scope="module")
-def server(tmp_path_factory, box_font, quad_font, cff_font, tiny_model):
+def server(small_index, tiny_model):
     from glyphvec.explore import serve
     from glyphvec.library import Library
     from glyphvec.predict import Predictor
-    d = tmp_path_factory.mktemp("ex")
-    for f in (box_font, quad_font, cff_font):
-        (d / f.name).write_bytes(f.read_bytes())
-    idx = d / "lib.gvidx"
-    assert run("index", d, "-o", idx, "--model", tiny_model).exit_code == 0
-    lib = Library.load(idx)
+    lib = Library.load(small_index)
     # a 2-step model gives nearly the same curves for every A; set the second A apart so
     # that dragging from one to the other has to change the answer
     rows = [i for i in range(len(lib)) if chr(lib.letter[i]) == "A"]

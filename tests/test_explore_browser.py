@@ -7,7 +7,6 @@ import time
 
 import pytest
 
-from conftest import cli_run as run
 
 CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
 DRIVER = shutil.which("chromedriver")
@@ -16,16 +15,12 @@ pytestmark = pytest.mark.skipif(not (CHROMIUM and DRIVER),
 
 
 @pytest.fixture(scope="module")
-def page(tmp_path_factory, box_font, quad_font, cff_font, tiny_model):
+def page(tmp_path_factory, small_index, tiny_model):
     from glyphvec.explore import serve
     from glyphvec.library import Library
     from glyphvec.predict import Predictor
     d = tmp_path_factory.mktemp("exb")
-    for f in (box_font, quad_font, cff_font):
-        (d / f.name).write_bytes(f.read_bytes())
-    idx = d / "lib.gvidx"
-    assert run("index", d, "-o", idx, "--model", tiny_model).exit_code == 0
-    srv = serve(Library.load(idx), Predictor(tiny_model), "127.0.0.1", 0)
+    srv = serve(Library.load(small_index), Predictor(tiny_model), "127.0.0.1", 0)
     threading.Thread(target=srv.serve_forever, daemon=True).start()
     from selenium import webdriver
     from selenium.webdriver.chrome.service import Service
