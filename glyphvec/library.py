@@ -119,8 +119,7 @@ class Library:
         return cls(v, le, fa, meta["faces"], meta["curves"], meta.get("model", {}))
 
     # -- search ------------------------------------------------------------------------
-    def search(self, char: str, query: np.ndarray, k: int = 7,
-               exclude: tuple | None = None) -> list[tuple[int, float]]:
+    def search(self, char: str, query: np.ndarray, k: int = 7) -> list[tuple[int, float]]:
         """The k nearest glyphs of ``char`` to ``query`` (C, 2, 2): (row, distance)."""
         self.flush()
         cache = self.__dict__.setdefault("_by_letter", {})
@@ -129,11 +128,6 @@ class Library:
             n = 4 * int(self.curves.get(char, 0))
             cache[char] = (r, np.ascontiguousarray(self.vectors[r, :n]))
         rows, mat = cache[char]
-        if exclude is not None:
-            rows = np.array([r for r in rows if (self.faces[self.face[r]]["file"],
-                                                 self.faces[self.face[r]]["face_index"])
-                             != exclude], dtype=np.int64)
-            mat = self.vectors[rows, :mat.shape[1]]
         if len(rows) == 0:
             return []
         q = np.asarray(query, np.float32).reshape(-1)

@@ -116,15 +116,9 @@ def refine_points(points, nxt, mask, outlines, cfg: RefineConfig | None = None,
         else:
             loss = d_tp.mean(1) + (w * d_pt).sum((1, 2))
         if cfg.align_weight:
-            bidx = torch.arange(B)[:, None]
             with torch.no_grad():
                 ip, tp = closest(seg, truth, valid=mask_t)
-            wseg = seg[bidx, ip]
-            tt = tp[..., None]
-            der = 2 * (1 - tt) * (wseg[:, :, 1] - wseg[:, :, 0]) + 2 * tt * (
-                wseg[:, :, 2] - wseg[:, :, 1])
-            n_p = torch.stack([-der[..., 1], der[..., 0]], -1)
-            n_p = n_p / n_p.norm(dim=-1, keepdim=True).clamp(min=1e-9)
+            n_p = _normals_at(seg, ip, tp)  # differentiable through seg
             dot = (n_p * truth_n).sum(-1)
             loss = loss + cfg.align_weight * (1 - dot * dot).mean(1)
         opt.zero_grad(set_to_none=True)
