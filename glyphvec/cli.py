@@ -339,6 +339,89 @@ def train(data, out, steps, batch, lr, loss, no_surface, no_alignment, templates
     log(f"trained to step {r['step']} in {r['wall_s']:.0f} s")
 
 
+@main.command("train-classifier")
+@click.option("--data", required=True, type=click.Path(path_type=Path))
+@click.option("--out", required=True, type=click.Path(path_type=Path))
+@click.option("--init", "init", default=None, type=click.Path(path_type=Path),
+              help="Model whose predictor is kept (default: the shipped model).")
+@click.option("--arch", type=click.Choice(["res"]), default="res", show_default=True)
+@click.option("--steps", default=6000, show_default=True)
+@click.option("--batch", default=128, show_default=True)
+@click.option("--lr", default=2e-3, show_default=True, help="Peak (AdamW, cosine).")
+@click.option("--no-augment", is_flag=True, help="Train on the glyphs exactly as stored.")
+@click.option("--ckpt-every", default=500, show_default=True)
+@click.option("--val-every", default=1000, show_default=True)
+@click.option("--seed", default=0, show_default=True)
+@click.option("--threads", default=0, help="torch threads (0: default).")
+@click.option("--time-limit", default=0.0, help="Stop with a checkpoint after N minutes.")
+@click.option("--resume", is_flag=True, help="Continue the run in --out.")
+@handle_errors
+def train_classifier(data, out, init, arch, steps, batch, lr, no_augment, ckpt_every,
+                     val_every, seed, threads, time_limit, resume):
+    """Train the letter classifier alone (augmented), keeping a model's predictor."""
+    from .letters import ClassifierTrainConfig, train_classifier as run
+    from .predict import DEFAULT_MODEL
+    given = dict(arch=arch, steps=steps, batch=batch, lr=lr, augment=not no_augment,
+                 ckpt_every=ckpt_every, val_every=val_every, seed=seed, threads=threads,
+                 time_limit_min=time_limit)
+    cfg = ClassifierTrainConfig(str(data), str(out), str(init or DEFAULT_MODEL), **given)
+    if resume and (out / "config.json").exists():
+        # the run's own settings, except what this command line says explicitly
+        import dataclasses
+        from click.core import ParameterSource
+        from .errors import GlyphvecError
+        try:
+            saved = json.loads((out / "config.json").read_text())
+            names = {f.name for f in dataclasses.fields(ClassifierTrainConfig)}
+            cfg = ClassifierTrainConfig(**{k: v for k, v in saved.items() if k in names})
+        except (ValueError, TypeError) as e:
+            raise GlyphvecError(f"not a glyphvec classifier run ({str(e)[:80]})",
+                                out / "config.json") from None
+        ctx = click.get_current_context()
+        flags = {"time_limit": "time_limit_min", "no_augment": "augment"}
+        for name in ctx.params:
+            if ctx.get_parameter_source(name) == ParameterSource.COMMANDLINE:
+                key = flags.get(name, name)
+                if key in given:
+                    setattr(cfg, key, given[key])
+    r = run(cfg, resume=resume, progress=not Ctx.quiet)
+    acc = r.get("last_val_accuracy")
+    log(f"trained the classifier to step {r['step']} in {r['wall_s']:.0f} s"
+        + (f"; held-out accuracy {100 * acc:.2f}%" if acc == acc and acc is not None else ""))
+
+
+@main.group()
+def model():
+    """Model files."""
+
+
+@model.command("combine")
+@click.argument("predictor", type=click.Path(path_type=Path))
+@click.argument("classifier", type=click.Path(path_type=Path))
+@click.option("-o", "--output", "out", required=True, type=click.Path(path_type=Path))
+@click.option("--force", is_flag=True, help="Overwrite OUT.")
+@handle_errors
+def model_combine(predictor, classifier, out, force):
+    """One model file: the predictor of PREDICTOR with the letter classifier of CLASSIFIER."""
+    from .errors import GlyphvecError
+    from .letters import combine
+    from .model import load_weights, save_weights
+    from .train import _sha256
+    if out.exists() and not force:
+        raise GlyphvecError("exists; pass --force to overwrite", out)
+    p, c = load_weights(predictor), load_weights(classifier)
+    try:
+        m = combine(p, c)
+    except ValueError as e:
+        raise GlyphvecError(str(e), classifier) from None
+    save_weights(m, out, {"combined_from": {"predictor": predictor.name,
+                                            "predictor_sha256": _sha256(predictor),
+                                            "classifier": classifier.name,
+                                            "classifier_sha256": _sha256(classifier)}})
+    log(f"wrote {out}: predictor of {predictor.name}, classifier "
+        f"({m.cfg.classifier_arch}) of {classifier.name}")
+
+
 # -- vectorize ---------------------------------------------------------------------------
 @main.command()
 @click.argument("inputs", nargs=-1, required=True, type=click.Path(path_type=Path))

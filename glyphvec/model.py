@@ -39,6 +39,7 @@ class ModelConfig:
     coords: bool = False  # add x, y coordinate channels to the input (CoordConv)
     pool: str = "avg"  # "avg" (global average, as ResNet) or "flatten" (keeps the layout)
     classifier: bool = True  # a small separate CNN that recognises the letter from the image
+    classifier_arch: str = "conv4"  # "conv4" (trained beside the predictor) or "res"
     placement: dict = field(default_factory=lambda: dict(PLACEMENT))
 
     def to_json(self) -> str:
@@ -51,6 +52,7 @@ class ModelConfig:
         d = json.loads(s)
         d["widths"], d["blocks"] = tuple(d["widths"]), tuple(d["blocks"])
         d.setdefault("classifier", False)  # model files from before the classifier
+        d.setdefault("classifier_arch", "conv4")  # ... and from before its second design
         return cls(**d)
 
 
@@ -90,6 +92,33 @@ class LetterClassifier(nn.Module):
 
     def forward(self, image):
         return self.fc(self.features(image))
+
+
+class ResClassifier(nn.Module):
+    """Image → letter logits: the raster pooled to 64², a stride-2 stem and four residual
+    blocks (32, 64, 128, 256 channels), global average pooling, dropout, one linear layer.
+    Trained on its own with augmentation (``glyphvec train-classifier``, glyphvec/letters.py);
+    :meth:`body` takes the 64² image, which is what that training feeds it."""
+
+    WIDTHS = (32, 64, 128, 256)
+
+    def __init__(self, n_letters: int, res: int = 128):
+        super().__init__()
+        if res % 64:
+            raise ValueError(f"the residual classifier needs a raster of 64·k pixels, not {res}")
+        w = self.WIDTHS
+        self.pool = nn.AvgPool2d(res // 64) if res > 64 else nn.Identity()
+        self.body = nn.Sequential(
+            nn.Conv2d(1, w[0], 3, 2, 1, bias=False), nn.BatchNorm2d(w[0]), nn.ReLU(),
+            Block(w[0], w[0], 1), Block(w[0], w[1], 2), Block(w[1], w[2], 2),
+            Block(w[2], w[3], 2), nn.AdaptiveAvgPool2d(1), nn.Flatten(), nn.Dropout(0.2),
+            nn.Linear(w[3], n_letters))
+
+    def forward(self, image):
+        return self.body(self.pool(image))
+
+
+CLASSIFIERS = {"conv4": LetterClassifier, "res": ResClassifier}
 
 
 def template_tensors(alphabet: str, kind: str, c_max: int, directory=None):
@@ -138,7 +167,11 @@ class GlyphNet(nn.Module):
         nn.init.zeros_(self.head_strokes.weight)
         nn.init.constant_(self.head_strokes.bias, -4.0)  # thin strokes at the start
         P, N, M = template_tensors(cfg.alphabet, cfg.templates, cfg.max_curves, template_dir)
-        self.classifier = LetterClassifier(L, cfg.res) if cfg.classifier else None
+        if cfg.classifier and cfg.classifier_arch not in CLASSIFIERS:
+            raise ValueError(f"classifier {cfg.classifier_arch!r}: one of "
+                             f"{', '.join(CLASSIFIERS)}")
+        self.classifier = CLASSIFIERS[cfg.classifier_arch](L, cfg.res) if cfg.classifier \
+            else None
         self.register_buffer("tpl_points", P)
         self.register_buffer("tpl_next", N)
         self.register_buffer("tpl_mask", M)

@@ -377,6 +377,27 @@ def plot_log(run: Path):
 
 
 # -- main --------------------------------------------------------------------------------
+class StopSignals:
+    """SIGTERM and a first Ctrl-C ask a training loop to stop after the step it is taking,
+    so the checkpoint it then writes is exact; a second Ctrl-C leaves at once (the last
+    checkpoint written stays).  ``restore()`` puts the previous handlers back."""
+
+    def __init__(self):
+        self.now = False
+        self._old = {s: signal.signal(s, self._on) for s in (signal.SIGTERM, signal.SIGINT)}
+
+    def _on(self, signum, frame):
+        if signum == signal.SIGINT and self.now:
+            raise KeyboardInterrupt
+        if signum == signal.SIGINT:
+            print("\nstopping after this step (Ctrl-C again to leave now)", file=sys.stderr)
+        self.now = True
+
+    def restore(self):
+        for s, h in self._old.items():
+            signal.signal(s, h)
+
+
 def train(cfg: TrainConfig, resume: bool = False, progress: bool = True) -> dict:
     world = int(os.environ.get("WORLD_SIZE", "1"))
     rank = int(os.environ.get("RANK", "0"))
@@ -431,18 +452,14 @@ def train(cfg: TrainConfig, resume: bool = False, progress: bool = True) -> dict
         print(f"glyphvec train: {len(data)} train / {len(val)} val glyphs, "
               f"{n_params(model)} parameters, device {device}, world {world}, "
               f"from step {step}", file=sys.stderr, flush=True)
-    stop = {"now": False}
-
-    def on_signal(signum, frame):
-        stop["now"] = True
-    old = signal.signal(signal.SIGTERM, on_signal)
     from tqdm import tqdm
     bar = tqdm(total=cfg.steps, initial=step, desc="train", unit="step", file=sys.stderr,
                disable=not progress or rank != 0, dynamic_ncols=True)
     t0 = time.time()
     model.train()
+    stop = StopSignals()
     try:
-        while step < cfg.steps and not stop["now"]:
+        while step < cfg.steps and not stop.now:
             if cfg.time_limit_min and time.time() - t0 > 60 * cfg.time_limit_min:
                 if rank == 0:
                     tqdm.write(f"time limit of {cfg.time_limit_min:g} min reached at step "
@@ -474,14 +491,14 @@ def train(cfg: TrainConfig, resume: bool = False, progress: bool = True) -> dict
                 if step % cfg.ckpt_every == 0:
                     save_checkpoint(run, model, opt, step, batches, cfg, best)
                     plot_log(run)
-    except KeyboardInterrupt:
-        stop["now"] = True
-    finally:
-        bar.close()
-        signal.signal(signal.SIGTERM, old)
+        # reached only between steps (a second Ctrl-C or an error leaves the last
+        # checkpoint as it is: the state may be half-way through a step)
         if rank == 0:
             save_checkpoint(run, model, opt, step, batches, cfg, best)
             plot_log(run)
+    finally:
+        bar.close()
+        stop.restore()
         if world > 1:
             import torch.distributed as dist
             dist.destroy_process_group()

@@ -80,6 +80,33 @@ def test_train_and_resume_exactly(tiny_data, tmp_path):
     assert _train(tiny_data, a, 6).exit_code == 1
 
 
+def test_ctrl_c_finishes_the_step_then_resume_is_exact(tiny_data, tmp_path, monkeypatch):
+    import os
+    import signal
+    import glyphvec.train as T
+    from glyphvec.model import ModelConfig
+    a, b = tmp_path / "a", tmp_path / "b"
+    assert _train(tiny_data, a, 6).exit_code == 0
+    real, calls = T.compute_loss, []
+
+    def interrupted(*args, **kw):  # Ctrl-C in the middle of the 4th step
+        calls.append(1)
+        if len(calls) == 4:
+            os.kill(os.getpid(), signal.SIGINT)
+        return real(*args, **kw)
+    monkeypatch.setattr(T, "compute_loss", interrupted)
+    cfg = T.TrainConfig(str(tiny_data), str(b), 6, 4, ckpt_every=100, val_every=1000,
+                        model=ModelConfig(widths=(8, 16), blocks=(1, 1)))
+    assert T.train(cfg, progress=False)["step"] == 4  # that step finished, then stopped
+    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
+    monkeypatch.setattr(T, "compute_loss", real)
+    r = _train(tiny_data, b, 6, "--resume")
+    assert r.exit_code == 0, r.output
+    wa, wb = load_file(a / "model.safetensors"), load_file(b / "model.safetensors")
+    for k in wa:
+        assert np.array_equal(wa[k].numpy(), wb[k].numpy()), k
+
+
 def test_damaged_checkpoint_refused(tiny_data, tmp_path):
     a = tmp_path / "a"
     assert _train(tiny_data, a, 2).exit_code == 0

@@ -1,0 +1,301 @@
+"""Training the letter classifier on its own: ``glyphvec train-classifier``.
+
+The classifier trained beside the predictor (``conv4``) saw each glyph exactly as stored and
+stopped improving at about 96 % on held-out families.  This run trains a larger residual
+classifier (:class:`glyphvec.model.ResClassifier`) with augmentation that mimics what users
+feed the recognition step (other stroke weights, slants, proportions, small offsets, blur,
+noise, missing blobs), with only the classifier's parameters optimised: the predictor of
+the ``--init`` model is copied unchanged, so RUN/model.safetensors is that model with a new
+classifier.  ``glyphvec model combine`` puts the classifier on another predictor.
+
+Checkpoints, resume (exact: the augmentation of step s is drawn from a generator seeded by
+``(seed, s)``), the CSV log and the time limit work as in ``glyphvec train``.
+"""
+from __future__ import annotations
+
+import json
+import math
+import sys
+import time
+from dataclasses import asdict, dataclass, replace
+from pathlib import Path
+
+import numpy as np
+import torch
+import torch.nn.functional as F
+
+from .dataset import GlyphData
+
+SIDE = 64  # the classifiers' working resolution
+
+
+@dataclass
+class ClassifierTrainConfig:
+    data: str
+    out: str
+    init: str  # the model whose predictor is kept
+    arch: str = "res"
+    steps: int = 6000
+    batch: int = 128
+    lr: float = 2e-3
+    weight_decay: float = 5e-4
+    label_smoothing: float = 0.1
+    warmup: int = 200
+    augment: bool = True
+    ckpt_every: int = 500
+    val_every: int = 1000
+    seed: int = 0
+    threads: int = 0
+    time_limit_min: float = 0.0
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+
+def lr_at(cfg: ClassifierTrainConfig, step: int) -> float:
+    """Linear warm-up (``warmup`` steps, at most a tenth of the run), then cosine to zero
+    at ``steps``."""
+    warm = min(cfg.warmup, cfg.steps // 10)
+    if step < warm:
+        return cfg.lr * (step + 1) / warm
+    f = min((step - warm) / max(cfg.steps - warm, 1), 1.0)
+    return cfg.lr * 0.5 * (1 + math.cos(math.pi * f))
+
+
+def load_split(data: GlyphData) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """All rasters of a split pooled to 64² (uint8, N×64×64), letters (N,), faces (N,):
+    read shard by shard, in the split's order."""
+    rows = data.rows
+    shard_of = np.searchsorted(data.offsets, rows, side="right") - 1
+    res = None
+    rasters, letters, faces = [], [], []
+    order = []
+    for k in np.unique(shard_of):
+        sel = np.nonzero(shard_of == k)[0]
+        local = rows[sel] - data.offsets[k]
+        sh = data.shards[k]
+        r = np.asarray(sh["raster"][local])
+        res = r.shape[-1]
+        f = res // SIDE
+        r = r.reshape(len(r), SIDE, f, SIDE, f).mean((2, 4))
+        rasters.append(np.rint(r).astype(np.uint8))
+        letters.append(np.asarray(sh["letter"][local]).astype(np.int64))
+        faces.append(np.asarray(sh["face"][local]).astype(np.int64))
+        order.append(sel)
+    if not order:
+        return (np.zeros((0, SIDE, SIDE), np.uint8), np.zeros(0, np.int64),
+                np.zeros(0, np.int64))
+    inv = np.argsort(np.concatenate(order))
+    return (np.concatenate(rasters)[inv], np.concatenate(letters)[inv],
+            np.concatenate(faces)[inv])
+
+
+def augment(x: torch.Tensor, gen: torch.Generator) -> torch.Tensor:
+    """Random affine (scale 0.85–1.1 per axis, rotation ±6°, shear ±0.2, shift ±2 px),
+    then, each with probability 0.2–0.25: thicker or thinner strokes (3×3 max/min),
+    blur, salt-and-pepper noise, a missing blob.  ``x`` (B, 1, 64, 64) in [0, 1]."""
+    B = x.shape[0]
+
+    def u(lo, hi, n=B):
+        return lo + (hi - lo) * torch.rand(n, generator=gen)
+    sx, sy = u(0.85, 1.1), u(0.85, 1.1)
+    rot, shear = u(-6, 6) * math.pi / 180, u(-0.2, 0.2)
+    tx, ty = u(-2, 2) * 2 / SIDE, u(-2, 2) * 2 / SIDE
+    c, s = torch.cos(rot), torch.sin(rot)
+    # output → input sampling matrix: R · Shear · diag(1/sx, 1/sy)
+    a = torch.stack([torch.stack([c / sx, (c * shear - s) / sy, tx], -1),
+                     torch.stack([s / sx, (s * shear + c) / sy, ty], -1)], 1)
+    grid = F.affine_grid(a, list(x.shape), align_corners=False)
+    x = F.grid_sample(x, grid, mode="bilinear", padding_mode="zeros", align_corners=False)
+    pick = torch.rand(5, B, generator=gen)
+    thick = pick[0] < 0.25
+    thin = (pick[0] >= 0.25) & (pick[0] < 0.45)
+    dil = F.max_pool2d(x, 3, 1, 1)
+    ero = -F.max_pool2d(-x, 3, 1, 1)
+    x = torch.where(thick[:, None, None, None], dil, torch.where(thin[:, None, None, None],
+                                                                  ero, x))
+    blur = pick[1] < 0.2
+    x = torch.where(blur[:, None, None, None], F.avg_pool2d(x, 3, 1, 1,
+                                                            count_include_pad=False), x)
+    noise = pick[2] < 0.2
+    flip = torch.rand(x.shape, generator=gen) < 0.02
+    salt = torch.rand(x.shape, generator=gen) < 0.5
+    noisy = torch.where(flip, salt.to(x.dtype), x)
+    x = torch.where(noise[:, None, None, None], noisy, x)
+    erase = pick[3] < 0.2
+    if erase.any():
+        yy, xx = torch.meshgrid(torch.arange(SIDE), torch.arange(SIDE), indexing="ij")
+        cx, cy, r = u(16, 48), u(16, 48), u(4, 9)
+        blob = ((xx[None] - cx[:, None, None]) ** 2 + (yy[None] - cy[:, None, None]) ** 2
+                < r[:, None, None] ** 2)[:, None]
+        x = torch.where(erase[:, None, None, None] & blob, torch.zeros_like(x), x)
+    return x.clamp(0, 1)
+
+
+class Sampler:
+    """Deterministic batches over N items: epoch e uses permutation(seed, e)."""
+
+    def __init__(self, n: int, batch: int, seed: int):
+        self.n, self.batch, self.seed = n, batch, seed
+        self.epoch, self.pos, self._perm = 0, 0, None
+
+    def next(self) -> np.ndarray:
+        if self._perm is None or self._perm[0] != self.epoch:
+            g = torch.Generator().manual_seed(self.seed * 1000003 + self.epoch)
+            self._perm = (self.epoch, torch.randperm(self.n, generator=g).numpy())
+        if self.pos + self.batch > self.n:
+            self.epoch, self.pos = self.epoch + 1, 0
+            return self.next()
+        idx = self._perm[1][self.pos: self.pos + self.batch]
+        self.pos += self.batch
+        return idx
+
+    def state(self) -> dict:
+        return {"epoch": self.epoch, "pos": self.pos}
+
+    def load_state(self, s: dict):
+        self.epoch, self.pos = int(s["epoch"]), int(s["pos"])
+
+
+@torch.no_grad()
+def accuracy(body, rasters: np.ndarray, letters: np.ndarray, batch: int = 512) -> float:
+    """Top-1 accuracy of a classifier body on 64² uint8 rasters."""
+    if len(rasters) == 0:
+        return float("nan")
+    was = body.training
+    body.eval()
+    hit = 0
+    for lo in range(0, len(rasters), batch):
+        x = torch.from_numpy(rasters[lo: lo + batch]).float()[:, None] / 255
+        hit += int((body(x).argmax(1).numpy() == letters[lo: lo + batch]).sum())
+    body.train(was)
+    return hit / len(rasters)
+
+
+def build_model(cfg: ClassifierTrainConfig):
+    """The --init model with a fresh classifier of ``cfg.arch``; all else frozen."""
+    from .model import GlyphNet, load_weights
+    init = load_weights(cfg.init)
+    mc = replace(init.cfg, classifier=True, classifier_arch=cfg.arch)
+    model = GlyphNet(mc)
+    keep = {k: v for k, v in init.state_dict().items() if not k.startswith("classifier.")}
+    missing, unexpected = model.load_state_dict(keep, strict=False)
+    assert not unexpected and all(k.startswith("classifier.") for k in missing)
+    for name, p in model.named_parameters():
+        p.requires_grad_(name.startswith("classifier."))
+    return model
+
+
+def train_classifier(cfg: ClassifierTrainConfig, resume: bool = False,
+                     progress: bool = True) -> dict:
+    from .io import atomic_write_text
+    from .train import StopSignals, append_log, load_checkpoint, plot_log, save_checkpoint
+    if cfg.threads:
+        from .fields import set_threads
+        set_threads(cfg.threads)
+    torch.manual_seed(cfg.seed)
+    run = Path(cfg.out)
+    run.mkdir(parents=True, exist_ok=True)
+    for stale in run.glob(".*.tmp*"):
+        if stale.is_file():
+            stale.unlink()
+    data = GlyphData(Path(cfg.data), "train")
+    if len(data) == 0:
+        raise ValueError(f"{cfg.data}: no training glyphs")
+    model = build_model(cfg)
+    if data.alphabet != model.cfg.alphabet:
+        raise ValueError(f"{cfg.data}: dataset alphabet {data.alphabet!r} differs from the "
+                         f"model's {model.cfg.alphabet!r}")
+    if int(data.meta["res"]) != model.cfg.res:
+        raise ValueError(f"{cfg.data}: rasters of {data.meta['res']}², the model takes "
+                         f"{model.cfg.res}²")
+    body = model.classifier.body if hasattr(model.classifier, "body") else None
+    if body is None:
+        raise ValueError(f"classifier {cfg.arch!r} cannot be trained on its own; use 'res'")
+    params = [p for p in model.parameters() if p.requires_grad]
+    opt = torch.optim.AdamW(params, lr=cfg.lr, weight_decay=cfg.weight_decay)
+    tr_x, tr_y, _ = load_split(data)
+    va_x, va_y, _ = load_split(GlyphData(Path(cfg.data), "val"))
+    sampler = Sampler(len(tr_x), min(cfg.batch, len(tr_x)), cfg.seed)
+    step, best = 0, {}
+    if resume:
+        if not (run / "resume.pt").exists():
+            raise ValueError(f"{run}: nothing to resume (no resume.pt)")
+        step, best = load_checkpoint(run, model, opt, sampler, "cpu")
+    elif (run / "resume.pt").exists():
+        raise ValueError(f"{run}: holds a run already; use --resume to continue it or "
+                         f"another --out")
+    atomic_write_text(run / "config.json", json.dumps(cfg.to_dict(), indent=1))
+    print(f"glyphvec train-classifier: {len(tr_x)} train / {len(va_x)} val glyphs, "
+          f"{sum(p.numel() for p in params)} parameters trained, from step {step}",
+          file=sys.stderr, flush=True)
+    from tqdm import tqdm
+    bar = tqdm(total=cfg.steps, initial=step, desc="train-classifier", unit="step",
+               file=sys.stderr, disable=not progress, dynamic_ncols=True)
+    t0 = time.time()
+    model.eval()  # the frozen predictor stays in eval mode; only the classifier trains
+    model.classifier.train()
+    stop = StopSignals()
+    try:
+        while step < cfg.steps and not stop.now:
+            if cfg.time_limit_min and time.time() - t0 > 60 * cfg.time_limit_min:
+                tqdm.write(f"time limit of {cfg.time_limit_min:g} min reached at step "
+                           f"{step}; --resume continues", file=sys.stderr)
+                break
+            for g in opt.param_groups:
+                g["lr"] = lr_at(cfg, step)
+            idx = sampler.next()
+            x = torch.from_numpy(tr_x[idx]).float()[:, None] / 255
+            y = torch.from_numpy(tr_y[idx])
+            if cfg.augment:
+                gen = torch.Generator().manual_seed(cfg.seed * 1000003 + step)
+                x = augment(x, gen)
+            logits = body(x)
+            loss = F.cross_entropy(logits, y, label_smoothing=cfg.label_smoothing)
+            opt.zero_grad(set_to_none=True)
+            loss.backward()
+            opt.step()
+            step += 1
+            bar.update(1)
+            bar.set_postfix(loss=f"{loss.item():.4g}")
+            row = {"step": step, "time_s": round(time.time() - t0, 2), "loss": loss.item(),
+                   "classify": loss.item(),
+                   "accuracy": (logits.argmax(1) == y).float().mean().item()}
+            if step % cfg.val_every == 0 or step == cfg.steps:
+                row["val_accuracy"] = accuracy(body, va_x, va_y)
+                best["last_val_accuracy"] = row["val_accuracy"]
+                tqdm.write(f"step {step}: val accuracy {row['val_accuracy']:.4f}",
+                           file=sys.stderr)
+            if step % 10 == 0 or "val_accuracy" in row:
+                append_log(run, row)
+            if step % cfg.ckpt_every == 0:
+                save_checkpoint(run, model, opt, step, sampler, cfg, best)
+                plot_log(run)
+        # only between steps: a second Ctrl-C or an error keeps the last checkpoint
+        save_checkpoint(run, model, opt, step, sampler, cfg, best)
+        plot_log(run)
+    finally:
+        bar.close()
+        stop.restore()
+    return {"step": step, "wall_s": time.time() - t0, **best}
+
+
+def combine(predictor, classifier):
+    """A model with the predictor (encoder, heads, templates) of ``predictor`` and the
+    letter classifier of ``classifier`` (both GlyphNet); they must share alphabet and
+    raster size."""
+    from .model import GlyphNet
+    if classifier.classifier is None:
+        raise ValueError("the classifier model has no letter classifier")
+    for key in ("alphabet", "res"):
+        a, b = getattr(predictor.cfg, key), getattr(classifier.cfg, key)
+        if a != b:
+            raise ValueError(f"the two models differ in {key} ({a!r} and {b!r})")
+    mc = replace(predictor.cfg, classifier=True,
+                 classifier_arch=classifier.cfg.classifier_arch)
+    out = GlyphNet(mc)
+    state = {k: v for k, v in predictor.state_dict().items() if not k.startswith("classifier.")}
+    state.update({k: v for k, v in classifier.state_dict().items()
+                  if k.startswith("classifier.")})
+    out.load_state_dict(state)
+    return out.eval()

@@ -1,0 +1,128 @@
+"""The letter classifier trained on its own (glyphvec train-classifier) and model combine."""
+import json
+
+import numpy as np
+import pytest
+import torch
+
+from conftest import cli_run as run, tiny_train
+
+
+def _state(path):
+    from glyphvec.model import load_weights
+    return load_weights(path).state_dict()
+
+
+def _train(data, init, out, steps, *extra):
+    return run("-q", "train-classifier", "--data", data, "--init", init, "--out", out,
+               "--steps", steps, "--batch", 8, "--ckpt-every", 3, "--val-every", 3, *extra)
+
+
+@pytest.fixture(scope="module")
+def cls_run(tiny_data, tiny_model, tmp_path_factory):
+    out = tmp_path_factory.mktemp("cls") / "run"
+    r = _train(tiny_data, tiny_model, out, 6)
+    assert r.exit_code == 0, r.output
+    return out
+
+
+def test_keeps_the_predictor_and_adds_a_residual_classifier(cls_run, tiny_model):
+    from glyphvec.model import load_weights
+    m = load_weights(cls_run / "model.safetensors")
+    assert m.cfg.classifier_arch == "res"
+    new, old = m.state_dict(), _state(tiny_model)
+    pred = [k for k in old if not k.startswith("classifier.")]
+    assert pred and all(torch.equal(new[k], old[k]) for k in pred)
+    assert any(k.startswith("classifier.body") for k in new)
+    assert not any(k.startswith("classifier.features") for k in new)  # the conv4 one is gone
+    rows = (cls_run / "log.csv").read_text().splitlines()
+    assert rows[0].startswith("step,") and len(rows) >= 2
+
+
+def test_resume_is_exact(cls_run, tiny_data, tiny_model, tmp_path, monkeypatch):
+    import os
+    import signal
+    import glyphvec.letters as L
+    out = tmp_path / "run"
+    real, calls = L.augment, []
+
+    def interrupted(x, gen):  # Ctrl-C during the 3rd step: it finishes, then a checkpoint
+        calls.append(1)
+        if len(calls) == 3:
+            os.kill(os.getpid(), signal.SIGINT)
+        return real(x, gen)
+    monkeypatch.setattr(L, "augment", interrupted)
+    cfg = L.ClassifierTrainConfig(str(tiny_data), str(out), str(tiny_model), steps=6, batch=8,
+                                  ckpt_every=100, val_every=3)
+    assert L.train_classifier(cfg, progress=False)["step"] == 3
+    monkeypatch.setattr(L, "augment", real)
+    r = run("-q", "train-classifier", "--data", tiny_data, "--out", out, "--resume",
+            "--steps", 6)
+    assert r.exit_code == 0, r.output
+    assert json.loads((out / "config.json").read_text())["steps"] == 6
+    a, b = _state(cls_run / "model.safetensors"), _state(out / "model.safetensors")
+    assert a.keys() == b.keys()
+    assert [k for k in a if not torch.equal(a[k], b[k])] == []
+    r = _train(tiny_data, tiny_model, out, 6)  # no --resume on a used folder
+    assert r.exit_code == 1 and "--resume" in r.output
+
+
+def test_it_learns_the_training_glyphs(tiny_data, tiny_model, tmp_path):
+    from glyphvec.dataset import GlyphData
+    from glyphvec.predict import Predictor
+    out = tmp_path / "run"
+    r = run("-q", "train-classifier", "--data", tiny_data, "--init", tiny_model, "--out", out,
+            "--steps", 60, "--batch", 16, "--lr", 3e-3, "--no-augment", "--val-every", 60)
+    assert r.exit_code == 0, r.output
+    data = GlyphData(tiny_data, "train")
+    items = [data.get(i) for i in range(len(data))]
+    truth = [data.alphabet[int(it["letter"])] for it in items]
+    before = Predictor(tiny_model, "cpu").recognise([it["raster"] for it in items])
+    after = Predictor(out / "model.safetensors", "cpu").recognise([it["raster"] for it in items])
+    acc = lambda res: np.mean([c == t for (c, _), t in zip(res, truth)])  # noqa: E731
+    assert acc(after) >= 0.9 > acc(before)
+
+
+def test_combine_takes_each_part_from_its_file(cls_run, tiny_data, tiny_model, tmp_path):
+    from glyphvec.model import load_weights
+    # another predictor (trained 3 steps) with the classifier of the classifier run
+    other = tmp_path / "other"
+    assert tiny_train(tiny_data, other, 3).exit_code == 0
+    out = tmp_path / "combined.safetensors"
+    r = run("-q", "model", "combine", other / "model.safetensors",
+            cls_run / "model.safetensors", "-o", out)
+    assert r.exit_code == 0, r.output
+    m = load_weights(out).state_dict()
+    p, c = _state(other / "model.safetensors"), _state(cls_run / "model.safetensors")
+    for k, v in m.items():
+        assert torch.equal(v, (c if k.startswith("classifier.") else p)[k]), k
+    assert not torch.equal(p["fc.weight"], c["fc.weight"])  # the two predictors differ
+    r = run("-q", "model", "combine", other / "model.safetensors",
+            cls_run / "model.safetensors", "-o", out)
+    assert r.exit_code == 1 and "--force" in r.output
+    bare = tmp_path / "bare"
+    assert tiny_train(tiny_data, bare, 1, "--no-classifier").exit_code == 0
+    r = run("-q", "model", "combine", tiny_model, bare / "model.safetensors", "-o",
+            tmp_path / "x.safetensors")
+    assert r.exit_code == 1 and "no letter classifier" in r.output
+    assert not (tmp_path / "x.safetensors").exists()
+
+
+def test_model_files_from_before_the_second_classifier_load_as_conv4():
+    from glyphvec.model import ModelConfig
+    d = json.loads(ModelConfig().to_json())
+    del d["classifier_arch"]
+    assert ModelConfig.from_json(json.dumps(d)).classifier_arch == "conv4"
+
+
+def test_augmentation_is_reproducible_and_keeps_ink():
+    from glyphvec.letters import augment
+    x = torch.zeros(8, 1, 64, 64)
+    x[:, :, 16:48, 28:36] = 1  # a vertical bar
+    a = augment(x, torch.Generator().manual_seed(3))
+    b = augment(x, torch.Generator().manual_seed(3))
+    assert torch.equal(a, b)
+    assert not torch.equal(a, augment(x, torch.Generator().manual_seed(4)))
+    assert a.min() >= 0 and a.max() <= 1
+    ink = a.sum((1, 2, 3)) / x.sum((1, 2, 3))
+    assert bool((ink > 0.4).all()) and bool((ink < 2.5).all())
