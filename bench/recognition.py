@@ -3,7 +3,9 @@
     python bench/recognition.py --data DATA [--split val] [--model M]
 
 Every glyph of the split (held-out families for ``val``), rasters as stored in the
-dataset; prints overall accuracy, the worst letters and the most common confusions.
+dataset; prints overall accuracy, accuracy per face class of the corpus manifest
+(``decorative`` holds pictographic and ornamental faces whose A–Z slots are not letters,
+e.g. Archaic Linear B, Symmetry BRK), the worst letters and the most common confusions.
 """
 from __future__ import annotations
 
@@ -28,14 +30,16 @@ def main():
     from glyphvec.predict import Predictor
     data = GlyphData(Path(args.data), args.split)
     pred = Predictor(args.model, "cpu")
-    truth, guess = [], []
+    truth, guess, cls = [], [], []
     for lo in range(0, len(data), args.batch):
         items = [data.get(i) for i in range(lo, min(lo + args.batch, len(data)))]
         res = pred.recognise([it["raster"] for it in items])
         truth += [data.alphabet[int(it["letter"])] for it in items]
         guess += [c for c, _ in res]
-    truth, guess = np.array(truth), np.array(guess)
+        cls += [data.faces[int(it["face"])].get("cls") or "unlisted (PyPI)" for it in items]
+    truth, guess, cls = np.array(truth), np.array(guess), np.array(cls)
     acc = float((truth == guess).mean())
+    hit = truth == guess
     per = {c: float((guess[truth == c] == c).mean()) for c in sorted(set(truth))}
     worst = sorted(per.items(), key=lambda kv: kv[1])[:5]
     conf = Counter((t, g) for t, g in zip(truth, guess) if t != g).most_common(5)
@@ -43,6 +47,11 @@ def main():
     print(f"{len(truth)} glyphs of split {args.split}: accuracy **{100 * acc:.2f}%**; "
           f"worst letters: " + ", ".join(f"{c} {100 * a:.1f}%" for c, a in worst)
           + "; most common confusions: " + ", ".join(f"{t}→{g} ×{n}" for (t, g), n in conf))
+    print("\n| face class | glyphs | accuracy |\n| --- | --- | --- |")
+    for c in sorted(set(cls)):
+        print(f"| {c} | {int((cls == c).sum())} | {100 * hit[cls == c].mean():.2f}% |")
+    text = cls != "decorative"
+    print(f"| all but decorative | {int(text.sum())} | {100 * hit[text].mean():.2f}% |")
 
 
 if __name__ == "__main__":

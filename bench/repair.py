@@ -102,10 +102,12 @@ def main():
              "left out of its mean.", "",
              "| method | " + " | ".join(KINDS) + " | worst corrupted / clean |",
              "| --- |" + " --- |" * (len(KINDS) + 1)]
-    for m in methods:
-        v = [float(np.nanmean(err[(m, k)])) for k in KINDS]
-        lines.append(f"| {m} | " + " | ".join(f"{x:.3f}" for x in v)
-                     + f" | {max(v[1:]) / v[0]:.2f} |")
+    for stat in ("mean", "median"):
+        f = np.nanmean if stat == "mean" else np.nanmedian
+        for m in methods:
+            v = [float(f(err[(m, k)])) for k in KINDS]
+            lines.append(f"| {m} ({stat}) | " + " | ".join(f"{x:.3f}" for x in v)
+                         + f" | {max(v[1:]) / v[0]:.2f} |")
     Path(args.out).write_text("\n".join(lines) + "\n")
     print("\n".join(lines))
 

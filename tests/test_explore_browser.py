@@ -74,3 +74,23 @@ def test_load_drag_undo_download(page):
     f = _wait(lambda: list(downloads.glob("glyphvec-*.svg")))[0]
     text = f.read_text()
     assert text.startswith("<svg") and 'd="M' in text and text.count("Q") == 19
+
+
+def test_upload_of_a_large_image(page, tmp_path):
+    """A ~1 MB photo-like PNG goes through the file input (base64 via a data: URL; the
+    old String.fromCharCode(...bytes) overflowed the argument limit on such files)."""
+    import numpy as np
+    from PIL import Image, ImageDraw
+    from selenium.webdriver.common.by import By
+    drv, _ = page
+    im = Image.new("L", (1000, 1000), 255)
+    ImageDraw.Draw(im).ellipse([200, 150, 800, 850], outline=0, width=110)
+    a = np.asarray(im, np.int16) - np.random.default_rng(0).integers(0, 24, (1000, 1000))
+    f = tmp_path / "scan.png"
+    Image.fromarray(np.clip(a, 0, 255).astype(np.uint8)).save(f)
+    assert f.stat().st_size > 500_000
+    path0 = drv.find_element(By.CSS_SELECTOR, "#canvas path.curve").get_attribute("d")
+    drv.find_element(By.ID, "upload").send_keys(str(f))
+    _wait(lambda: drv.find_element(By.CSS_SELECTOR, "#canvas path.curve")
+          .get_attribute("d") != path0)
+    _wait(lambda: "neighbours" in drv.find_element(By.ID, "status").text)

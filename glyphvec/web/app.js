@@ -125,7 +125,16 @@ $("download").addEventListener("click", () => {
 });
 $("upload").addEventListener("change", async (ev) => {
   const f = ev.target.files[0]; if (!f) return;
-  const b64 = btoa(String.fromCharCode(...new Uint8Array(await f.arrayBuffer())));
+  // base64 through a data: URL: spreading the bytes into String.fromCharCode overflows the
+  // argument limit of some browsers on images of ~100 KB and more
+  if (f.size > 3 * 1024 * 1024) {  // base64 grows it by 4/3; the server takes 4 MiB bodies
+    $("status").textContent = `${f.name}: larger than 3 MiB, not sent`; return;
+  }
+  const b64 = await new Promise((ok, bad) => {
+    const r = new FileReader();
+    r.onload = () => ok(String(r.result).split(",", 2)[1] || "");
+    r.onerror = () => bad(r.error); r.readAsDataURL(f);
+  });
   try { begin(await api("/api/upload", {image: b64})); }
   catch (e) { $("status").textContent = e.message; }
 });
