@@ -36,6 +36,7 @@ def main():
     ap.add_argument("--lr", default="3e-4")
     ap.add_argument("--faces", type=int, default=60)
     ap.add_argument("--only", default=None, help="Comma-separated variants.")
+    ap.add_argument("--threads", type=int, default=0, help="Per training run (0: default).")
     ap.add_argument("--out", default="docs/ablations.md")
     args = ap.parse_args()
     runs = Path(args.runs)
@@ -46,6 +47,8 @@ def main():
         cmd = ["glyphvec", "-q", "train", "--data", args.data, "--out", str(run), "--steps",
                str(args.steps), "--lr", args.lr, "--val-every", str(args.steps),
                *COMMON, *VARIANTS[name]]
+        if args.threads:
+            cmd += ["--threads", str(args.threads)]
         done = False
         if (run / "resume.pt").exists():
             import torch
@@ -58,11 +61,14 @@ def main():
             subprocess.run(cmd, check=True)
         wall = time.time() - t0
         res_file = run / "eval-val-sans.json"
-        subprocess.run(["glyphvec", "-q", "eval", "--model", str(run / "model.safetensors"),
-                        "--split", "val", "--data", args.data, "--class", "sans-serif",
-                        "--limit", str(args.faces), "--no-refine", "--json", str(res_file)],
-                       check=True,
-                       stdout=subprocess.DEVNULL)
+        res_file.unlink(missing_ok=True)
+        r = subprocess.run(["glyphvec", "-q", "eval", "--model", str(run / "model.safetensors"),
+                            "--split", "val", "--data", args.data, "--class", "sans-serif",
+                            "--limit", str(args.faces), "--no-refine", "--json", str(res_file)],
+                           stdout=subprocess.DEVNULL)
+        # exit 1 with the JSON written: a listed face had nothing to score (named on stderr)
+        if r.returncode not in (0, 1) or not res_file.exists():
+            sys.exit(f"bench/ablations.py: eval of {run} failed (exit {r.returncode})")
         m = json.loads(res_file.read_text())["mean"]
         rows.append((name, " ".join(VARIANTS[name]) or "(none)", m, wall if not done else None))
     lines = ["# Ablations", "",
@@ -70,11 +76,13 @@ def main():
              f"seed 0, `{' '.join(COMMON)}`, on `{args.data}`; scored with `glyphvec eval --split val --class "
              f"sans-serif --limit {args.faces}` (held-out families, one forward pass).", "",
              f"Command: `python bench/ablations.py --data {args.data} --runs {args.runs} "
-             f"--steps {args.steps} --faces {args.faces}`", "",
-             "| variant | flags | Chamfer px | IoU | glyphs |", "| --- | --- | --- | --- | --- |"]
+             f"--steps {args.steps} --faces {args.faces}"
+             + (f" --threads {args.threads}" if args.threads else "") + "`", "",
+             "| variant | flags | Chamfer px | IoU | glyphs | training wall s |",
+             "| --- | --- | --- | --- | --- | --- |"]
     for name, flags, m, wall in rows:
         lines.append(f"| {name} | `{flags}` | {m['chamfer_px']:.3f} | {m['iou']:.4f} | "
-                     f"{m['glyphs']} |")
+                     f"{m['glyphs']} | {f'{wall:.0f}' if wall is not None else 'earlier run'} |")
     Path(args.out).write_text("\n".join(lines) + "\n")
     print("\n".join(lines))
 
