@@ -173,6 +173,18 @@ REPAIR_ROBUST_PX = 2.0
 REPAIR_SPECK_PX2 = 6.0  # contours smaller than this (px² at 128²) are noise, not glyph
 
 
+def despeckle(raster) -> np.ndarray:
+    """A 3×3 median of a uint8 raster (or of ink in [0, 1], returned as such): removes
+    isolated noise pixels, keeps strokes wider than a pixel."""
+    from PIL import Image, ImageFilter
+    a = np.asarray(raster)
+    if a.dtype == np.uint8:
+        return np.asarray(Image.fromarray(a).filter(ImageFilter.MedianFilter(3)))
+    u8 = np.clip(np.rint(a * 255), 0, 255).astype(np.uint8)
+    return np.asarray(Image.fromarray(u8).filter(ImageFilter.MedianFilter(3)),
+                      np.float32) / 255
+
+
 def repair_curves(pred, raster, transform, ch, full=None, steps: int = REPAIR_STEPS,
                   robust_px: float = REPAIR_ROBUST_PX) -> CurveSet:
     """The network's curves for a damaged raster, refined robustly against its 0.5
@@ -186,7 +198,9 @@ def repair_batch(pred, rasters, transforms, chars, fulls=None, steps: int = REPA
     from .frame import Transform
     from .refine import RefineConfig, refine
     from .trace import iso_outline
-    curves = pred.curves(rasters, chars, transforms)
+    # the prior sees a despeckled copy (salt-and-pepper noise misleads the network: 4.1 px
+    # from the outline against 1.1 clean, docs/repair.md); refinement fits the image itself
+    curves = pred.curves([despeckle(r) for r in rasters], chars, transforms)
     if steps <= 0:
         return curves
     targets = []

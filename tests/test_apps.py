@@ -187,3 +187,27 @@ def test_repair_writes_pixel_coordinates_and_a_comparison(tiny_model, tmp_path):
     assert doc["size"] == [200, 160] and doc["glyphs"][0]["character"] == "D"
     assert (out / "broken.svg").exists()
     assert Image.open(out / "broken.compare.png").size == (512, 256 + 18)
+
+
+def test_isolated_noise_pixels_do_not_reach_the_repair_prior(tiny_model):
+    from glyphvec.apps import despeckle, repair_batch
+    from glyphvec.frame import Transform
+    from glyphvec.predict import Predictor
+    clean = np.zeros((128, 128), np.uint8)
+    clean[20:108, 30:60] = 255  # a stem and a bowl-ish block, strokes far wider than 1 px
+    clean[20:50, 60:100] = 255
+    noisy = clean.copy()
+    rng = np.random.default_rng(0)
+    ys, xs = rng.integers(2, 126, 60), rng.integers(2, 126, 60)
+    keep = (np.abs(ys[:, None] - ys[None]) + np.abs(xs[:, None] - xs[None]) > 3).sum(1) == 59
+    noisy[ys[keep], xs[keep]] = 255 - noisy[ys[keep], xs[keep]]  # isolated salt and pepper
+    assert (noisy != clean).sum() > 20
+    assert np.array_equal(despeckle(noisy), despeckle(clean))
+    f = clean.astype(np.float32) / 255
+    assert np.array_equal(despeckle(f), despeckle(clean).astype(np.float32) / 255)
+    pred = Predictor(tiny_model, "cpu")
+    t = Transform(1 / 128, 1 / 128, 0, 0)
+    a, b = repair_batch(pred, [clean, noisy], [t, t], ["D", "D"], steps=0)
+    assert np.array_equal(a.points, b.points)
+    c = pred.curves([noisy], ["D"], [t])[0]  # without despeckling the noise does move it
+    assert not np.array_equal(a.points, c.points)
