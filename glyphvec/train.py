@@ -380,11 +380,15 @@ def plot_log(run: Path):
 class StopSignals:
     """SIGTERM and a first Ctrl-C ask a training loop to stop after the step it is taking,
     so the checkpoint it then writes is exact; a second Ctrl-C leaves at once (the last
-    checkpoint written stays).  ``restore()`` puts the previous handlers back."""
+    checkpoint written stays).  A SIGINT that the process was started ignoring (``nohup``,
+    a background job) stays ignored.  ``restore()`` puts the previous handlers back."""
 
     def __init__(self):
         self.now = False
-        self._old = {s: signal.signal(s, self._on) for s in (signal.SIGTERM, signal.SIGINT)}
+        sigs = [signal.SIGTERM]
+        if signal.getsignal(signal.SIGINT) is not signal.SIG_IGN:
+            sigs.append(signal.SIGINT)
+        self._old = {s: signal.signal(s, self._on) for s in sigs}
 
     def _on(self, signum, frame):
         if signum == signal.SIGINT and self.now:

@@ -54,7 +54,11 @@ def test_resume_is_exact(cls_run, tiny_data, tiny_model, tmp_path, monkeypatch):
     monkeypatch.setattr(L, "augment", interrupted)
     cfg = L.ClassifierTrainConfig(str(tiny_data), str(out), str(tiny_model), steps=6, batch=8,
                                   ckpt_every=100, val_every=3)
-    assert L.train_classifier(cfg, progress=False)["step"] == 3
+    before = signal.signal(signal.SIGINT, signal.default_int_handler)  # as in a terminal
+    try:
+        assert L.train_classifier(cfg, progress=False)["step"] == 3
+    finally:
+        signal.signal(signal.SIGINT, before)
     monkeypatch.setattr(L, "augment", real)
     r = run("-q", "train-classifier", "--data", tiny_data, "--out", out, "--resume",
             "--steps", 6)

@@ -97,8 +97,12 @@ def test_ctrl_c_finishes_the_step_then_resume_is_exact(tiny_data, tmp_path, monk
     monkeypatch.setattr(T, "compute_loss", interrupted)
     cfg = T.TrainConfig(str(tiny_data), str(b), 6, 4, ckpt_every=100, val_every=1000,
                         model=ModelConfig(widths=(8, 16), blocks=(1, 1)))
-    assert T.train(cfg, progress=False)["step"] == 4  # that step finished, then stopped
-    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
+    before = signal.signal(signal.SIGINT, signal.default_int_handler)  # as in a terminal
+    try:
+        assert T.train(cfg, progress=False)["step"] == 4  # that step finished, then stopped
+        assert signal.getsignal(signal.SIGINT) is signal.default_int_handler  # put back
+    finally:
+        signal.signal(signal.SIGINT, before)
     monkeypatch.setattr(T, "compute_loss", real)
     r = _train(tiny_data, b, 6, "--resume")
     assert r.exit_code == 0, r.output
@@ -459,3 +463,16 @@ def test_dataset_build_interrupted_resumes_only_what_is_missing(tmp_path, monkey
     assert again == full
     assert {p.name: p.stat().st_mtime_ns for p in (shards[0], shards[2])} == kept
     assert (out / "shards" / shards[1].name / "done.json").exists()
+
+
+def test_an_ignored_sigint_stays_ignored():
+    import signal
+    from glyphvec.train import StopSignals
+    before = signal.signal(signal.SIGINT, signal.SIG_IGN)  # as under nohup
+    try:
+        s = StopSignals()
+        assert signal.getsignal(signal.SIGINT) is signal.SIG_IGN
+        assert signal.getsignal(signal.SIGTERM) == s._on
+        s.restore()
+    finally:
+        signal.signal(signal.SIGINT, before)
