@@ -62,32 +62,26 @@ def lr_at(cfg: ClassifierTrainConfig, step: int) -> float:
     return cfg.lr * 0.5 * (1 + math.cos(math.pi * f))
 
 
-def load_split(data: GlyphData) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """All rasters of a split pooled to 64² (uint8, N×64×64), letters (N,), faces (N,):
-    read shard by shard, in the split's order."""
+def load_split(data: GlyphData) -> tuple[np.ndarray, np.ndarray]:
+    """All rasters of a split pooled to 64² (uint8, N×64×64) and their letters (N,), read
+    shard by shard, in the split's order."""
     rows = data.rows
     shard_of = np.searchsorted(data.offsets, rows, side="right") - 1
-    res = None
-    rasters, letters, faces = [], [], []
-    order = []
+    rasters, letters, order = [], [], []
     for k in np.unique(shard_of):
         sel = np.nonzero(shard_of == k)[0]
         local = rows[sel] - data.offsets[k]
         sh = data.shards[k]
         r = np.asarray(sh["raster"][local])
-        res = r.shape[-1]
-        f = res // SIDE
+        f = r.shape[-1] // SIDE
         r = r.reshape(len(r), SIDE, f, SIDE, f).mean((2, 4))
         rasters.append(np.rint(r).astype(np.uint8))
         letters.append(np.asarray(sh["letter"][local]).astype(np.int64))
-        faces.append(np.asarray(sh["face"][local]).astype(np.int64))
         order.append(sel)
     if not order:
-        return (np.zeros((0, SIDE, SIDE), np.uint8), np.zeros(0, np.int64),
-                np.zeros(0, np.int64))
+        return np.zeros((0, SIDE, SIDE), np.uint8), np.zeros(0, np.int64)
     inv = np.argsort(np.concatenate(order))
-    return (np.concatenate(rasters)[inv], np.concatenate(letters)[inv],
-            np.concatenate(faces)[inv])
+    return np.concatenate(rasters)[inv], np.concatenate(letters)[inv]
 
 
 def augment(x: torch.Tensor, gen: torch.Generator) -> torch.Tensor:
@@ -214,8 +208,8 @@ def train_classifier(cfg: ClassifierTrainConfig, resume: bool = False,
         raise ValueError(f"classifier {cfg.arch!r} cannot be trained on its own; use 'res'")
     params = [p for p in model.parameters() if p.requires_grad]
     opt = torch.optim.AdamW(params, lr=cfg.lr, weight_decay=cfg.weight_decay)
-    tr_x, tr_y, _ = load_split(data)
-    va_x, va_y, _ = load_split(GlyphData(Path(cfg.data), "val"))
+    tr_x, tr_y = load_split(data)
+    va_x, va_y = load_split(GlyphData(Path(cfg.data), "val"))
     sampler = Sampler(len(tr_x), min(cfg.batch, len(tr_x)), cfg.seed)
     step, best = 0, {}
     if resume:
