@@ -253,6 +253,20 @@ def dataset_build(sources, out, letters, res, field_res, jobs, limit):
 
 
 # -- train -------------------------------------------------------------------------------
+def _given_on_command_line(given: dict, renames: dict) -> dict:
+    """The entries of ``given`` (config field → value) whose option was typed on this command
+    line (``renames``: option name → field name where they differ), for --resume: a run
+    keeps its own settings except those."""
+    from click.core import ParameterSource
+    ctx = click.get_current_context()
+    out = {}
+    for name in ctx.params:
+        key = renames.get(name, name)
+        if key in given and ctx.get_parameter_source(name) == ParameterSource.COMMANDLINE:
+            out[key] = given[key]
+    return out
+
+
 @main.command()
 @click.option("--data", required=True, type=click.Path(path_type=Path))
 @click.option("--out", required=True, type=click.Path(path_type=Path))
@@ -309,7 +323,6 @@ def train(data, out, steps, batch, lr, loss, no_surface, no_alignment, templates
         # the run's own settings, except what this command line says explicitly
         # (e.g. more --steps, another --lr or --time-limit); the model cannot change
         import dataclasses
-        from click.core import ParameterSource
         from .errors import GlyphvecError
         try:
             saved = json.loads((out / "config.json").read_text())
@@ -317,9 +330,6 @@ def train(data, out, steps, batch, lr, loss, no_surface, no_alignment, templates
         except (ValueError, KeyError, TypeError) as e:
             raise GlyphvecError(f"not a glyphvec run configuration ({str(e)[:80]})",
                                 out / "config.json") from None
-        ctx = click.get_current_context()
-        explicit = {name for name in ctx.params
-                    if ctx.get_parameter_source(name) == ParameterSource.COMMANDLINE}
         given = {"steps": steps, "batch": batch, "lr": lr, "ckpt_every": ckpt_every,
                  "val_every": val_every, "val_samples": val_samples, "device": device,
                  "threads": threads, "time_limit_min": time_limit,
@@ -327,12 +337,9 @@ def train(data, out, steps, batch, lr, loss, no_surface, no_alignment, templates
         fields = {f.name for f in dataclasses.fields(TrainConfig)} - {"model", "data", "out"}
         kept = {k: v for k, v in saved.items() if k in fields}
         given.update({"surface": not no_surface, "alignment": not no_alignment, "loss": loss})
-        flags = {"time_limit": "time_limit_min", "no_surface": "surface",
-                 "no_alignment": "alignment"}
-        for opt in explicit:
-            key = flags.get(opt, opt)
-            if key in given:
-                kept[key] = given[key]
+        kept.update(_given_on_command_line(given, {"time_limit": "time_limit_min",
+                                                   "no_surface": "surface",
+                                                   "no_alignment": "alignment"}))
         cfg = TrainConfig(str(data), str(out), model=ModelConfig.from_json(
             json.dumps(saved["model"])), **kept)
     r = run_train(cfg, resume=resume, progress=not Ctx.quiet)
@@ -368,22 +375,17 @@ def train_classifier(data, out, init, arch, steps, batch, lr, no_augment, ckpt_e
     if resume and (out / "config.json").exists():
         # the run's own settings, except what this command line says explicitly
         import dataclasses
-        from click.core import ParameterSource
         from .errors import GlyphvecError
         try:
             saved = json.loads((out / "config.json").read_text())
             names = {f.name for f in dataclasses.fields(ClassifierTrainConfig)}
-            cfg = ClassifierTrainConfig(**{k: v for k, v in saved.items() if k in names})
+            kept = {k: v for k, v in saved.items() if k in names}
+            kept.update(_given_on_command_line(given, {"time_limit": "time_limit_min",
+                                                       "no_augment": "augment"}))
+            cfg = ClassifierTrainConfig(**kept)
         except (ValueError, TypeError) as e:
             raise GlyphvecError(f"not a glyphvec classifier run ({str(e)[:80]})",
                                 out / "config.json") from None
-        ctx = click.get_current_context()
-        flags = {"time_limit": "time_limit_min", "no_augment": "augment"}
-        for name in ctx.params:
-            if ctx.get_parameter_source(name) == ParameterSource.COMMANDLINE:
-                key = flags.get(name, name)
-                if key in given:
-                    setattr(cfg, key, given[key])
     r = run(cfg, resume=resume, progress=not Ctx.quiet)
     acc = r.get("last_val_accuracy")
     log(f"trained the classifier to step {r['step']} in {r['wall_s']:.0f} s"

@@ -126,31 +126,6 @@ def augment(x: torch.Tensor, gen: torch.Generator) -> torch.Tensor:
     return x.clamp(0, 1)
 
 
-class Sampler:
-    """Deterministic batches over N items: epoch e uses permutation(seed, e)."""
-
-    def __init__(self, n: int, batch: int, seed: int):
-        self.n, self.batch, self.seed = n, batch, seed
-        self.epoch, self.pos, self._perm = 0, 0, None
-
-    def next(self) -> np.ndarray:
-        if self._perm is None or self._perm[0] != self.epoch:
-            g = torch.Generator().manual_seed(self.seed * 1000003 + self.epoch)
-            self._perm = (self.epoch, torch.randperm(self.n, generator=g).numpy())
-        if self.pos + self.batch > self.n:
-            self.epoch, self.pos = self.epoch + 1, 0
-            return self.next()
-        idx = self._perm[1][self.pos: self.pos + self.batch]
-        self.pos += self.batch
-        return idx
-
-    def state(self) -> dict:
-        return {"epoch": self.epoch, "pos": self.pos}
-
-    def load_state(self, s: dict):
-        self.epoch, self.pos = int(s["epoch"]), int(s["pos"])
-
-
 @torch.no_grad()
 def accuracy(body, rasters: np.ndarray, letters: np.ndarray, batch: int = 512) -> float:
     """Top-1 accuracy of a classifier body on 64² uint8 rasters."""
@@ -183,16 +158,14 @@ def build_model(cfg: ClassifierTrainConfig):
 def train_classifier(cfg: ClassifierTrainConfig, resume: bool = False,
                      progress: bool = True) -> dict:
     from .io import atomic_write_text
-    from .train import StopSignals, append_log, load_checkpoint, plot_log, save_checkpoint
+    from .train import (Sampler, StopSignals, append_log, plot_log, prepare_run_dir,
+                        save_checkpoint, start_or_resume)
     if cfg.threads:
         from .fields import set_threads
         set_threads(cfg.threads)
     torch.manual_seed(cfg.seed)
     run = Path(cfg.out)
-    run.mkdir(parents=True, exist_ok=True)
-    for stale in run.glob(".*.tmp*"):
-        if stale.is_file():
-            stale.unlink()
+    prepare_run_dir(run)
     data = GlyphData(Path(cfg.data), "train")
     if len(data) == 0:
         raise ValueError(f"{cfg.data}: no training glyphs")
@@ -211,14 +184,7 @@ def train_classifier(cfg: ClassifierTrainConfig, resume: bool = False,
     tr_x, tr_y = load_split(data)
     va_x, va_y = load_split(GlyphData(Path(cfg.data), "val"))
     sampler = Sampler(len(tr_x), min(cfg.batch, len(tr_x)), cfg.seed)
-    step, best = 0, {}
-    if resume:
-        if not (run / "resume.pt").exists():
-            raise ValueError(f"{run}: nothing to resume (no resume.pt)")
-        step, best = load_checkpoint(run, model, opt, sampler, "cpu")
-    elif (run / "resume.pt").exists():
-        raise ValueError(f"{run}: holds a run already; use --resume to continue it or "
-                         f"another --out")
+    step, best = start_or_resume(run, resume, model, opt, sampler, "cpu")
     atomic_write_text(run / "config.json", json.dumps(cfg.to_dict(), indent=1))
     print(f"glyphvec train-classifier: {len(tr_x)} train / {len(va_x)} val glyphs, "
           f"{sum(p.numel() for p in params)} parameters trained, from step {step}",

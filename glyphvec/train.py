@@ -86,11 +86,12 @@ def pick_device(name: str = "auto") -> torch.device:
 
 
 # -- data --------------------------------------------------------------------------------
-class Batches:
-    """Deterministic batches: epoch e uses permutation(seed, e); position is (e, i)."""
+class Sampler:
+    """Deterministic batches of indices into N items: epoch e uses permutation(seed, e)
+    (this process's share of it under DDP); the position is (epoch, pos)."""
 
-    def __init__(self, data: GlyphData, batch: int, seed: int, rank: int = 0, world: int = 1):
-        self.data, self.batch, self.seed = data, batch, seed
+    def __init__(self, n: int, batch: int, seed: int, rank: int = 0, world: int = 1):
+        self.n, self.batch, self.seed = n, batch, seed
         self.rank, self.world = rank, world
         self.epoch, self.pos = 0, 0
         self._perm = None
@@ -98,24 +99,35 @@ class Batches:
     def _permutation(self):
         if self._perm is None or self._perm[0] != self.epoch:
             g = torch.Generator().manual_seed(self.seed * 1000003 + self.epoch)
-            p = torch.randperm(len(self.data), generator=g).numpy()[self.rank::self.world]
+            p = torch.randperm(self.n, generator=g).numpy()[self.rank::self.world]
             self._perm = (self.epoch, p)
         return self._perm[1]
 
-    def next(self):
+    def next(self) -> np.ndarray:
         perm = self._permutation()
         if self.pos + self.batch > len(perm):
             self.epoch, self.pos = self.epoch + 1, 0
             perm = self._permutation()
         idx = perm[self.pos: self.pos + self.batch]
         self.pos += self.batch
-        return collate([self.data.get(int(i)) for i in idx])
+        return idx
 
     def state(self) -> dict:
         return {"epoch": self.epoch, "pos": self.pos}
 
     def load_state(self, s: dict):
         self.epoch, self.pos = int(s["epoch"]), int(s["pos"])
+
+
+class Batches(Sampler):
+    """:class:`Sampler` over a dataset, collated into training batches."""
+
+    def __init__(self, data: GlyphData, batch: int, seed: int, rank: int = 0, world: int = 1):
+        super().__init__(len(data), batch, seed, rank, world)
+        self.data = data
+
+    def next(self):
+        return collate([self.data.get(int(i)) for i in super().next()])
 
 
 def collate(items: list[dict]) -> dict:
@@ -287,6 +299,27 @@ def load_checkpoint(run: Path, model, opt, batches: Batches, device) -> tuple[in
     return step, dict(state.get("best", {}))
 
 
+def prepare_run_dir(run: Path) -> None:
+    """Create a run folder; drop temporaries of a run killed mid-write."""
+    run.mkdir(parents=True, exist_ok=True)
+    for stale in run.glob(".*.tmp*"):
+        if stale.is_file():
+            stale.unlink()
+
+
+def start_or_resume(run: Path, resume: bool, model, opt, sampler, device) -> tuple[int, dict]:
+    """Step and best-so-far of a run: from its checkpoint with ``resume``, else (0, {}) —
+    refusing to start over a folder that holds a run, or to resume one that holds none."""
+    if resume:
+        if not (run / "resume.pt").exists():
+            raise ValueError(f"{run}: nothing to resume (no resume.pt)")
+        return load_checkpoint(run, model, opt, sampler, device)
+    if (run / "resume.pt").exists():
+        raise ValueError(f"{run}: holds a run already; use --resume to continue it or "
+                         f"another --out")
+    return 0, {}
+
+
 def _state_digest(state) -> str:
     """sha256 over every tensor's bytes and every other value of a resume state (all but
     its own ``digest``), in a fixed order: torch.load does not check the zip's CRCs."""
@@ -419,10 +452,7 @@ def train(cfg: TrainConfig, resume: bool = False, progress: bool = True) -> dict
     torch.manual_seed(cfg.seed)
     run = Path(cfg.out)
     if rank == 0:
-        run.mkdir(parents=True, exist_ok=True)
-        for stale in run.glob(".*.tmp*"):  # temporaries of a run killed mid-write
-            if stale.is_file():
-                stale.unlink()
+        prepare_run_dir(run)
     data = GlyphData(Path(cfg.data), "train")
     val = GlyphData(Path(cfg.data), "val")
     if len(data) == 0:
@@ -437,16 +467,10 @@ def train(cfg: TrainConfig, resume: bool = False, progress: bool = True) -> dict
     model = GlyphNet(cfg.model).to(device)
     opt = torch.optim.Adam(model.parameters(), lr=cfg.lr)
     batches = Batches(data, cfg.batch, cfg.seed, rank, world)
-    step, best = 0, {}
+    step, best = start_or_resume(run, resume, model, opt, batches, device)
     if resume:
-        if not (run / "resume.pt").exists():
-            raise ValueError(f"{run}: nothing to resume (no resume.pt)")
-        step, best = load_checkpoint(run, model, opt, batches, device)
         for g in opt.param_groups:  # a resumed run may be given another learning rate
             g["lr"] = cfg.lr
-    elif (run / "resume.pt").exists():
-        raise ValueError(f"{run}: holds a run already; use --resume to continue it or "
-                         f"another --out")
     if world > 1:
         from torch.nn.parallel import DistributedDataParallel as DDP
         model = DDP(model, device_ids=[device.index] if device.type == "cuda" else None)
