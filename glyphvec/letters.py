@@ -165,7 +165,6 @@ def train_classifier(cfg: ClassifierTrainConfig, resume: bool = False,
         set_threads(cfg.threads)
     torch.manual_seed(cfg.seed)
     run = Path(cfg.out)
-    prepare_run_dir(run)
     data = GlyphData(Path(cfg.data), "train")
     if len(data) == 0:
         raise ValueError(f"{cfg.data}: no training glyphs")
@@ -184,6 +183,7 @@ def train_classifier(cfg: ClassifierTrainConfig, resume: bool = False,
     tr_x, tr_y = load_split(data)
     va_x, va_y = load_split(GlyphData(Path(cfg.data), "val"))
     sampler = Sampler(len(tr_x), min(cfg.batch, len(tr_x)), cfg.seed)
+    prepare_run_dir(run)  # only once the inputs are known to be good
     step, best = start_or_resume(run, resume, model, opt, sampler, "cpu")
     atomic_write_text(run / "config.json", json.dumps(cfg.to_dict(), indent=1))
     print(f"glyphvec train-classifier: {len(tr_x)} train / {len(va_x)} val glyphs, "

@@ -451,8 +451,6 @@ def train(cfg: TrainConfig, resume: bool = False, progress: bool = True) -> dict
         set_threads(cfg.threads)
     torch.manual_seed(cfg.seed)
     run = Path(cfg.out)
-    if rank == 0:
-        prepare_run_dir(run)
     data = GlyphData(Path(cfg.data), "train")
     val = GlyphData(Path(cfg.data), "val")
     if len(data) == 0:
@@ -467,6 +465,8 @@ def train(cfg: TrainConfig, resume: bool = False, progress: bool = True) -> dict
     model = GlyphNet(cfg.model).to(device)
     opt = torch.optim.Adam(model.parameters(), lr=cfg.lr)
     batches = Batches(data, cfg.batch, cfg.seed, rank, world)
+    if rank == 0:  # only once the inputs are known to be good: no empty folder on bad input
+        prepare_run_dir(run)
     step, best = start_or_resume(run, resume, model, opt, batches, device)
     if resume:
         for g in opt.param_groups:  # a resumed run may be given another learning rate

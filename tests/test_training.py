@@ -476,3 +476,11 @@ def test_an_ignored_sigint_stays_ignored():
         s.restore()
     finally:
         signal.signal(signal.SIGINT, before)
+
+
+def test_bad_data_leaves_no_run_folder(tmp_path):
+    for cmd in ("train", "train-classifier"):
+        out = tmp_path / cmd
+        r = run("-q", cmd, "--data", tmp_path / "missing", "--out", out)
+        assert r.exit_code == 1 and "missing" in r.output and len(r.output.splitlines()) == 1
+        assert not out.exists()
