@@ -77,7 +77,7 @@ def test_load_drag_undo_download(page):
 
 
 def test_upload_of_a_large_image(page, tmp_path):
-    """A ~1 MB photo-like PNG goes through the file input (base64 via a data: URL; the
+    """A 0.55 MB photo-like PNG goes through the file input (base64 via a data: URL; the
     old String.fromCharCode(...bytes) overflowed the argument limit on such files)."""
     import numpy as np
     from PIL import Image, ImageDraw
