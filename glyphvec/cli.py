@@ -299,12 +299,16 @@ def _given_on_command_line(given: dict, renames: dict) -> dict:
               help="Steps at full template weight before it decays.")
 @click.option("--template-decay", default=500.0, show_default=True,
               help="Decay constant of the template weight (steps).")
+@click.option("--damage", default=0.0, show_default=True,
+              help="Fraction of input images damaged (erased blob, cut band, noise, blur; "
+              "the target stays the clean outline): a prior for `repair`.")
 @click.option("--time-limit", default=0.0, help="Stop with a checkpoint after N minutes.")
 @click.option("--resume", is_flag=True, help="Continue the run in --out.")
 @handle_errors
 def train(data, out, steps, batch, lr, loss, no_surface, no_alignment, templates, ckpt_every,
           val_every, val_samples, width, seed, device, threads, coords, pool, template_hold,
-          template_decay, time_limit, resume, align_region, lr_schedule, no_classifier):
+          template_decay, time_limit, resume, align_region, lr_schedule, no_classifier,
+          damage):
     """Train the predictor (also under torchrun --nproc_per_node=N)."""
     from .model import ModelConfig
     from .train import TrainConfig, train as run_train
@@ -318,7 +322,7 @@ def train(data, out, steps, batch, lr, loss, no_surface, no_alignment, templates
                       val_samples=val_samples, seed=seed, device=device, threads=threads,
                       time_limit_min=time_limit, template_hold=template_hold,
                       template_decay=template_decay, align_region=align_region,
-                      lr_schedule=lr_schedule, model=mc)
+                      lr_schedule=lr_schedule, damage=damage, model=mc)
     if resume and (out / "config.json").exists():
         # the run's own settings, except what this command line says explicitly
         # (e.g. more --steps, another --lr or --time-limit); the model cannot change
@@ -333,7 +337,8 @@ def train(data, out, steps, batch, lr, loss, no_surface, no_alignment, templates
         given = {"steps": steps, "batch": batch, "lr": lr, "ckpt_every": ckpt_every,
                  "val_every": val_every, "val_samples": val_samples, "device": device,
                  "threads": threads, "time_limit_min": time_limit,
-                 "align_region": align_region, "lr_schedule": lr_schedule}
+                 "align_region": align_region, "lr_schedule": lr_schedule,
+                 "damage": damage}
         fields = {f.name for f in dataclasses.fields(TrainConfig)} - {"model", "data", "out"}
         kept = {k: v for k, v in saved.items() if k in fields}
         given.update({"surface": not no_surface, "alignment": not no_alignment, "loss": loss})

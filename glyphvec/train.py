@@ -27,6 +27,7 @@ import numpy as np
 import torch
 
 from . import losses
+from .augment import damage
 from .dataset import GlyphData
 from .fields import distance_field
 from .frame import pixel_grid
@@ -57,6 +58,7 @@ class TrainConfig:
     threads: int = 0  # torch threads (0: torch's default)
     time_limit_min: float = 0.0  # stop (with a checkpoint) after this many minutes; 0: none
     lr_schedule: str = "constant"  # "constant" (the paper) or "cosine" (to lr/20 at `steps`)
+    damage: float = 0.0  # fraction of input rasters damaged (augment.damage); target stays clean
     model: ModelConfig = field(default_factory=ModelConfig)
 
     def to_dict(self) -> dict:
@@ -496,7 +498,11 @@ def train(cfg: TrainConfig, resume: bool = False, progress: bool = True) -> dict
             if cfg.lr_schedule == "cosine":
                 for g in opt.param_groups:
                     g["lr"] = lr_at(cfg, step)
-            b = {k: v.to(device) for k, v in batches.next().items()}
+            b = batches.next()
+            if cfg.damage > 0:  # seeded by the step: a resumed run damages the same way
+                gen = torch.Generator().manual_seed((cfg.seed * 1000003 + step) * world + rank)
+                b["image"] = damage(b["image"], gen, cfg.damage)
+            b = {k: v.to(device) for k, v in b.items()}
             out = model(b["image"], b["letter"])
             loss, terms = compute_loss(out, b, cfg, step, grid, res)
             opt.zero_grad(set_to_none=True)

@@ -484,3 +484,18 @@ def test_bad_data_leaves_no_run_folder(tmp_path):
         r = run("-q", cmd, "--data", tmp_path / "missing", "--out", out)
         assert r.exit_code == 1 and "missing" in r.output and len(r.output.splitlines()) == 1
         assert not out.exists()
+
+
+def test_damage_training_resumes_exactly_and_differs_from_clean(tiny_data, tmp_path):
+    a, b, c = tmp_path / "a", tmp_path / "b", tmp_path / "c"
+    assert _train(tiny_data, a, 4, "--damage", "0.5").exit_code == 0
+    assert _train(tiny_data, b, 2, "--damage", "0.5").exit_code == 0
+    r = _train(tiny_data, b, 4, "--resume")  # the run's damage is kept on resume
+    assert r.exit_code == 0, r.output
+    assert json.loads((b / "config.json").read_text())["damage"] == 0.5
+    wa, wb = load_file(a / "model.safetensors"), load_file(b / "model.safetensors")
+    for k in wa:
+        assert np.array_equal(wa[k].numpy(), wb[k].numpy()), k
+    assert _train(tiny_data, c, 4).exit_code == 0  # same seed, clean inputs
+    wc = load_file(c / "model.safetensors")
+    assert any(not np.array_equal(wa[k].numpy(), wc[k].numpy()) for k in wa)

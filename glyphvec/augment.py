@@ -1,0 +1,102 @@
+"""Damage for training inputs: what scans and generated glyph images do to a clean raster.
+
+The predictor can be trained with ``glyphvec train --damage P``: a fraction P of the input
+rasters get one of these (the target distance field stays the clean outline's), so that
+the network learns to put curves where the letter is, not where the damaged ink is. That
+is the prior ``glyphvec repair`` relies on.
+"""
+from __future__ import annotations
+
+import math
+
+import torch
+import torch.nn.functional as F
+
+#: the kinds of damage, picked uniformly for a damaged image
+KINDS = ("erase", "cut", "noise", "blur")
+
+
+def _uniform(lo, hi, n, gen):
+    return lo + (hi - lo) * torch.rand(n, generator=gen)
+
+
+def erase_blobs(x: torch.Tensor, gen: torch.Generator, lo: float = 0.06,
+                hi: float = 0.18) -> torch.Tensor:
+    """A disk of background at a random point of the ink, radius ``lo``–``hi`` of the
+    side (at 128² about 8–23 px; on a regular-weight letter some 5–25 % of its ink)."""
+    B, _, H, W = x.shape
+    ink = (x[:, 0] > 0.5).reshape(B, -1).float()
+    # a random ink pixel per image (the centre when the image has no ink)
+    pick = torch.multinomial(ink + (ink.sum(1, keepdim=True) == 0).float(), 1,
+                             generator=gen)[:, 0]
+    cy, cx = (pick // W).float(), (pick % W).float()
+    r = _uniform(lo, hi, B, gen) * W
+    yy, xx = torch.meshgrid(torch.arange(H), torch.arange(W), indexing="ij")
+    disk = ((xx[None] - cx[:, None, None]) ** 2 + (yy[None] - cy[:, None, None]) ** 2
+            <= r[:, None, None] ** 2)
+    return x.masked_fill(disk[:, None], 0.0)
+
+
+def cut_bands(x: torch.Tensor, gen: torch.Generator, lo: float = 0.01,
+              hi: float = 0.03) -> torch.Tensor:
+    """A straight band of background (half-width ``lo``–``hi`` of the side) at a random
+    angle through the ink's centre."""
+    B, _, H, W = x.shape
+    ink = (x[:, 0] > 0.5).float()
+    yy, xx = torch.meshgrid(torch.arange(H).float(), torch.arange(W).float(), indexing="ij")
+    n = ink.sum((1, 2)).clamp(min=1)
+    cx = (ink * xx).sum((1, 2)) / n
+    cy = (ink * yy).sum((1, 2)) / n
+    cx = torch.where(ink.sum((1, 2)) > 0, cx, torch.full_like(cx, W / 2))
+    cy = torch.where(ink.sum((1, 2)) > 0, cy, torch.full_like(cy, H / 2))
+    ang = _uniform(0, torch.pi, B, gen)
+    half = _uniform(lo, hi, B, gen) * W
+    dist = ((xx[None] - cx[:, None, None]) * torch.sin(ang)[:, None, None]
+            - (yy[None] - cy[:, None, None]) * torch.cos(ang)[:, None, None]).abs()
+    return x.masked_fill((dist < half[:, None, None])[:, None], 0.0)
+
+
+def salt_and_pepper(x: torch.Tensor, gen: torch.Generator, lo: float = 0.01,
+                    hi: float = 0.08) -> torch.Tensor:
+    """A random ``lo``–``hi`` of the pixels set to ink or background at random."""
+    rate = _uniform(lo, hi, x.shape[0], gen)[:, None, None, None]
+    flip = torch.rand(x.shape, generator=gen) < rate
+    salt = (torch.rand(x.shape, generator=gen) < 0.5).to(x.dtype)
+    return torch.where(flip, salt, x)
+
+
+def blur(x: torch.Tensor, gen: torch.Generator, lo: float = 0.004,
+         hi: float = 0.02) -> torch.Tensor:
+    """A Gaussian blur, sigma ``lo``–``hi`` of the side (0.5–2.6 px at 128²)."""
+    B, W = x.shape[0], x.shape[-1]
+    sigma = _uniform(lo, hi, B, gen) * W
+    R = int(math.ceil(3 * hi * W))
+    k = torch.arange(-R, R + 1).float()
+    g = torch.exp(-k[None] ** 2 / (2 * sigma[:, None] ** 2))
+    g = g / g.sum(1, keepdim=True)  # (B, 9)
+    # separable, one kernel per image: images as channels of one grouped convolution
+    y = x.transpose(0, 1)  # (1, B, H, W)
+    y = F.conv2d(F.pad(y, (R, R, 0, 0), mode="replicate"), g[:, None, None, :], groups=B)
+    y = F.conv2d(F.pad(y, (0, 0, R, R), mode="replicate"), g[:, None, :, None], groups=B)
+    return y.transpose(0, 1)
+
+
+_FUNCS = {"erase": erase_blobs, "cut": cut_bands, "noise": salt_and_pepper, "blur": blur}
+
+
+def damage(x: torch.Tensor, gen: torch.Generator, p: float) -> torch.Tensor:
+    """Each image of ``x`` (B, 1, H, W) in [0, 1] gets, with probability ``p``, one kind of
+    :data:`KINDS` (picked uniformly); the others are returned unchanged."""
+    if p <= 0:
+        return x
+    B = x.shape[0]
+    hit = torch.rand(B, generator=gen) < p
+    kind = torch.randint(len(KINDS), (B,), generator=gen)
+    out = x
+    for k, name in enumerate(KINDS):
+        sel = hit & (kind == k)
+        # every function draws its random numbers for the whole batch, so the stream does
+        # not depend on which images were picked (resume stays exact either way)
+        y = _FUNCS[name](x, gen)
+        out = torch.where(sel[:, None, None, None], y, out)
+    return out.clamp(0, 1)

@@ -1,0 +1,76 @@
+"""Input damage for training the predictor (glyphvec/augment.py)."""
+import torch
+
+from glyphvec import augment
+
+
+def _letters(B=6, side=64):
+    """Bars and rings of ink on a white canvas, in [0, 1]."""
+    x = torch.zeros(B, 1, side, side)
+    yy, xx = torch.meshgrid(torch.arange(side).float(), torch.arange(side).float(),
+                            indexing="ij")
+    for b in range(B):
+        r = ((xx - 32) ** 2 + (yy - 32) ** 2).sqrt()
+        x[b, 0] = ((r > 12 + b) & (r < 22 + b)).float()
+        x[b, 0, 8:56, 30 - b // 2: 35 + b // 2] = 1
+    return x
+
+
+def _gen(seed=0):
+    return torch.Generator().manual_seed(seed)
+
+
+def test_erase_and_cut_remove_ink_and_add_none():
+    x = _letters()
+    for f in (augment.erase_blobs, augment.cut_bands):
+        y = f(x, _gen())
+        assert y.shape == x.shape
+        assert torch.all(y <= x)  # only background is painted
+        lost = 1 - (y > 0.5).sum((1, 2, 3)).float() / (x > 0.5).sum((1, 2, 3)).float()
+        assert torch.all(lost > 0.01) and torch.all(lost < 0.5), (f.__name__, lost)
+
+
+def test_noise_flips_about_the_asked_fraction():
+    x = _letters()
+    y = augment.salt_and_pepper(x, _gen(), lo=0.1, hi=0.1)
+    changed = (y != x).float().mean().item()
+    assert 0.03 < changed < 0.07  # half of the 10 % drawn pixels already had the value
+
+
+def test_blur_keeps_the_ink_and_softens_edges():
+    x = _letters()
+    y = augment.blur(x, _gen(), lo=0.02, hi=0.02)
+    assert torch.allclose(y.sum((1, 2, 3)), x.sum((1, 2, 3)), rtol=0.02)
+    grey = ((y > 0.05) & (y < 0.95)).float().mean().item()
+    assert grey > 5 * ((x > 0.05) & (x < 0.95)).float().mean().item() + 0.05
+
+
+def test_damage_fraction_and_determinism():
+    x = _letters(B=64)
+    assert torch.equal(augment.damage(x, _gen(), 0.0), x)
+    a, b = augment.damage(x, _gen(3), 0.5), augment.damage(x, _gen(3), 0.5)
+    assert torch.equal(a, b)
+    hit = (a != x).flatten(1).any(1).float().mean().item()
+    assert 0.3 < hit < 0.7
+    assert torch.all((a >= 0) & (a <= 1))
+    every = augment.damage(x, _gen(4), 1.0)
+    assert (every != x).flatten(1).any(1).all()
+
+
+def test_damaged_images_get_one_kind_each_and_all_kinds_occur():
+    x = _letters(B=48)
+    out = augment.damage(x, _gen(), 1.0)
+    kinds = []
+    for b in range(len(x)):
+        y, x0 = out[b], x[b]
+        grey = ((y > 0.001) & (y < 0.999)).any()
+        added = ((y > 0.5) & (x0 < 0.5)).any()
+        removed = ((y < 0.5) & (x0 > 0.5)).any()
+        if grey:
+            kinds.append("blur")
+        elif added:
+            kinds.append("noise")
+        else:
+            assert removed and torch.all(y <= x0)
+            kinds.append("erase or cut")
+    assert set(kinds) == {"blur", "noise", "erase or cut"}
