@@ -171,6 +171,39 @@ def mix_outline(pred, style_q: Query, structure_q: Query, refine_steps: int | No
 REPAIR_STEPS = 100
 REPAIR_ROBUST_PX = 2.0
 REPAIR_SPECK_PX2 = 6.0  # contours smaller than this (px² at 128²) are noise, not glyph
+#: an image whose grey edge band is wider than this (pixels) is treated as blurred
+BLURRED_EDGE_PX = 2.5
+
+
+def edge_width(ink: np.ndarray) -> float:
+    """The mean width in pixels of the grey band along the image's edges: grey pixels
+    (0.05–0.95) per pixel of 0.5 iso-contour; about 1 on a sharp anti-aliased glyph,
+    about 7 after a Gaussian blur of radius 2."""
+    from .frame import Transform
+    from .trace import iso_outline
+    o = iso_outline(ink, Transform(1.0, 1.0, 0.0, 0.0))
+    length = sum(float(np.linalg.norm(c[:, 2] - c[:, 0], axis=1).sum()) for c in o.contours)
+    return float(((ink > 0.05) & (ink < 0.95)).sum()) / max(length, 1.0)
+
+
+def ink_level(ink: np.ndarray, lo: float = 0.15) -> float:
+    """The grey level of the glyph's edge in ``ink`` (in [0, 1], despeckled if noisy).
+
+    0.5, unless the image is blurred (:func:`edge_width`): then the level whose contour
+    encloses as many pixels as the image has ink, clamped to [``lo``, 0.5].  A blur spreads
+    ink but keeps its sum, and a thin stroke it dims below 0.5 would drop out of the 0.5
+    contour (a 2.5 px stroke blurred by radius 2 peaks at 0.44).  The balance puts the edge
+    of any stroke about half a pixel out (a blur rounds corners, which pulls the level
+    down; measured in docs/repair.md), and on a sharp image it is ill-conditioned (it
+    falls among the few edge pixels), hence the blur test first."""
+    if edge_width(ink) < BLURRED_EDGE_PX:
+        return 0.5
+    v = np.asarray(ink, np.float64).ravel()
+    n = int(round(float(v.sum())))  # pixels of ink; the level is the n-th largest value
+    if n <= 0 or n >= len(v):
+        return 0.5
+    k = len(v) - 1 - n
+    return float(np.clip(np.partition(v, k)[k], lo, 0.5))
 
 
 def despeckle(raster) -> np.ndarray:
@@ -209,11 +242,12 @@ def repair_batch(pred, rasters, transforms, chars, fulls=None, steps: int = REPA
         if full is None:
             ink = np.asarray(raster, np.float32) / (
                 255.0 if np.asarray(raster).dtype == np.uint8 else 1.0)
-            targets.append(iso_outline(ink, Transform(1.0 / ink.shape[1], 1.0 / ink.shape[0],
-                                                      0, 0),
-                                       min_area=REPAIR_SPECK_PX2 / 128 ** 2))
+            transform = Transform(1.0 / ink.shape[1], 1.0 / ink.shape[0], 0, 0)
         else:
-            targets.append(iso_outline(full, transform, min_area=REPAIR_SPECK_PX2 / 128 ** 2))
+            ink = np.asarray(full, np.float32)
+        target = iso_outline(ink, transform, ink_level(despeckle(ink)),
+                             min_area=REPAIR_SPECK_PX2 / 128 ** 2)
+        targets.append(target)
     todo = [k for k, t in enumerate(targets) if t.contours]
     if todo:
         done = refine([curves[k] for k in todo], [targets[k] for k in todo],

@@ -211,3 +211,38 @@ def test_isolated_noise_pixels_do_not_reach_the_repair_prior(tiny_model):
     assert np.array_equal(a.points, b.points)
     c = pred.curves([noisy], ["D"], [t])[0]  # without despeckling the noise does move it
     assert not np.array_equal(a.points, c.points)
+
+
+def _thin_bar(width_px: float, blur: float = 0.0) -> np.ndarray:
+    """A vertical bar of exact coverage (``width_px`` wide, 80 tall) on 128², optionally
+    Gaussian-blurred, as ink in [0, 1]."""
+    from PIL import Image, ImageFilter
+    x = np.arange(128) + 0.5
+    lo, hi = 64 - width_px / 2, 64 + width_px / 2
+    col = np.clip(np.minimum(x + 0.5, hi) - np.maximum(x - 0.5, lo), 0, 1)
+    ink = np.zeros((128, 128))
+    ink[24:104] = col[None]
+    if blur:
+        im = Image.fromarray(np.uint8(np.rint(ink * 255))).filter(ImageFilter.GaussianBlur(blur))
+        ink = np.asarray(im, np.float64) / 255
+    return ink
+
+
+def test_a_blurred_thin_stroke_keeps_its_width_in_the_repair_target():
+    from glyphvec.apps import edge_width, ink_level
+    from glyphvec.frame import Transform
+    from glyphvec.trace import iso_outline
+
+    def width(ink):
+        o = iso_outline(ink, Transform(1, 1, 0, 0), ink_level(ink))
+        xs = np.concatenate([c[:, 0, 0] for c in o.contours])
+        return xs.max() - xs.min()
+    sharp = _thin_bar(2.5)
+    assert edge_width(sharp) < 1.5 and ink_level(sharp) == 0.5
+    assert abs(width(sharp) - 2.5) < 0.25  # marching squares between pixel centres
+    for w in (2.5, 4, 8, 20):
+        blurred = _thin_bar(w, blur=2)
+        assert edge_width(blurred) > 4
+        assert abs(width(blurred) - w) < 1.2, w  # about half a pixel out on each side
+    # at 0.5 the thin one would vanish: its blurred peak is below 0.5
+    assert _thin_bar(2.5, blur=2).max() < 0.5
