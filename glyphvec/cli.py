@@ -355,7 +355,8 @@ def train(data, out, steps, batch, lr, loss, no_surface, no_alignment, templates
 @click.option("--data", required=True, type=click.Path(path_type=Path))
 @click.option("--out", required=True, type=click.Path(path_type=Path))
 @click.option("--init", "init", default=None, type=click.Path(path_type=Path),
-              help="Model whose predictor is kept (default: the shipped model).")
+              help="Model whose predictor is kept (default: the shipped model; with "
+              "--resume: where the run's model file is now, if it moved).")
 @click.option("--arch", type=click.Choice(["res"]), default="res", show_default=True)
 @click.option("--steps", default=6000, show_default=True)
 @click.option("--batch", default=128, show_default=True)
@@ -377,6 +378,7 @@ def train_classifier(data, out, init, arch, steps, batch, lr, no_augment, ckpt_e
                  ckpt_every=ckpt_every, val_every=val_every, seed=seed, threads=threads,
                  time_limit_min=time_limit)
     cfg = ClassifierTrainConfig(str(data), str(out), str(init or DEFAULT_MODEL), **given)
+    given["init"] = cfg.init  # --resume --init NEW: the run's predictor file has moved
     if resume and (out / "config.json").exists():
         # the run's own settings, except what this command line says explicitly
         import dataclasses

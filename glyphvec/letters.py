@@ -143,7 +143,11 @@ def accuracy(body, rasters: np.ndarray, letters: np.ndarray, batch: int = 512) -
 
 def build_model(cfg: ClassifierTrainConfig):
     """The --init model with a fresh classifier of ``cfg.arch``; all else frozen."""
+    from .errors import GlyphvecError
     from .model import GlyphNet, load_weights
+    if not Path(cfg.init).is_file():
+        raise GlyphvecError("the --init model is not there (on --resume, pass --init with "
+                            "where its file is now)", cfg.init)
     init = load_weights(cfg.init)
     mc = replace(init.cfg, classifier=True, classifier_arch=cfg.arch)
     model = GlyphNet(mc)

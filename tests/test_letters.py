@@ -130,3 +130,21 @@ def test_augmentation_is_reproducible_and_keeps_ink():
     assert a.min() >= 0 and a.max() <= 1
     ink = a.sum((1, 2, 3)) / x.sum((1, 2, 3))
     assert bool((ink > 0.4).all()) and bool((ink < 2.5).all())
+
+
+def test_resume_after_the_init_model_moved(tiny_data, tiny_model, tmp_path):
+    import shutil
+    init = tmp_path / "init.safetensors"
+    shutil.copy(tiny_model, init)
+    out = tmp_path / "run"
+    assert _train(tiny_data, init, out, 3).exit_code == 0
+    moved = tmp_path / "moved.safetensors"
+    init.rename(moved)
+    r = run("-q", "train-classifier", "--data", tiny_data, "--out", out, "--resume",
+            "--steps", 6)
+    assert r.exit_code == 1 and "init.safetensors" in r.output and "--init" in r.output
+    r = run("-q", "train-classifier", "--data", tiny_data, "--out", out, "--resume",
+            "--steps", 6, "--init", moved)
+    assert r.exit_code == 0, r.output
+    assert json.loads((out / "config.json").read_text())["init"] == str(moved)
+    assert json.loads((out / "config.json").read_text())["batch"] == 8  # the run's own
