@@ -385,8 +385,12 @@ def train_classifier(data, out, init, arch, steps, batch, lr, no_augment, ckpt_e
         from .errors import GlyphvecError
         try:
             saved = json.loads((out / "config.json").read_text())
-            names = {f.name for f in dataclasses.fields(ClassifierTrainConfig)}
+            # --data and --out are this command line's: a copied run folder trains where
+            # it now is (it used to write into the folder its config.json named)
+            names = {f.name for f in dataclasses.fields(ClassifierTrainConfig)} - {"data",
+                                                                                  "out"}
             kept = {k: v for k, v in saved.items() if k in names}
+            kept.update(data=str(data), out=str(out))
             kept.update(_given_on_command_line(given, {"time_limit": "time_limit_min",
                                                        "no_augment": "augment"}))
             cfg = ClassifierTrainConfig(**kept)

@@ -148,3 +148,19 @@ def test_resume_after_the_init_model_moved(tiny_data, tiny_model, tmp_path):
     assert r.exit_code == 0, r.output
     assert json.loads((out / "config.json").read_text())["init"] == str(moved)
     assert json.loads((out / "config.json").read_text())["batch"] == 8  # the run's own
+
+
+def test_resume_of_a_copied_run_folder_trains_where_it_is(tiny_data, tiny_model, tmp_path):
+    import shutil
+    first, copy = tmp_path / "first", tmp_path / "copy"
+    assert _train(tiny_data, tiny_model, first, 3).exit_code == 0
+    shutil.copytree(first, copy)
+    before = {p.name: p.read_bytes() for p in first.iterdir()}
+    r = run("-q", "train-classifier", "--data", tiny_data, "--out", copy, "--resume",
+            "--steps", 6)
+    assert r.exit_code == 0, r.output
+    assert {p.name: p.read_bytes() for p in first.iterdir()} == before  # untouched
+    assert json.loads((copy / "config.json").read_text())["out"] == str(copy)
+    assert json.loads((copy / "config.json").read_text())["steps"] == 6
+    last = (copy / "log.csv").read_text().strip().splitlines()[-1]
+    assert last.split(",")[0] == "6"
