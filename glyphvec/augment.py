@@ -44,11 +44,10 @@ def cut_bands(x: torch.Tensor, gen: torch.Generator, lo: float = 0.01,
     B, _, H, W = x.shape
     ink = (x[:, 0] > 0.5).float()
     yy, xx = torch.meshgrid(torch.arange(H).float(), torch.arange(W).float(), indexing="ij")
-    n = ink.sum((1, 2)).clamp(min=1)
-    cx = (ink * xx).sum((1, 2)) / n
-    cy = (ink * yy).sum((1, 2)) / n
-    cx = torch.where(ink.sum((1, 2)) > 0, cx, torch.full_like(cx, W / 2))
-    cy = torch.where(ink.sum((1, 2)) > 0, cy, torch.full_like(cy, H / 2))
+    n = ink.sum((1, 2))
+    # the ink's centre (the canvas centre when there is no ink)
+    cx = torch.where(n > 0, (ink * xx).sum((1, 2)) / n.clamp(min=1), torch.tensor(W / 2))
+    cy = torch.where(n > 0, (ink * yy).sum((1, 2)) / n.clamp(min=1), torch.tensor(H / 2))
     ang = _uniform(0, torch.pi, B, gen)
     half = _uniform(lo, hi, B, gen) * W
     dist = ((xx[None] - cx[:, None, None]) * torch.sin(ang)[:, None, None]
@@ -73,7 +72,7 @@ def blur(x: torch.Tensor, gen: torch.Generator, lo: float = 0.004,
     R = int(math.ceil(3 * hi * W))
     k = torch.arange(-R, R + 1).float()
     g = torch.exp(-k[None] ** 2 / (2 * sigma[:, None] ** 2))
-    g = g / g.sum(1, keepdim=True)  # (B, 9)
+    g = g / g.sum(1, keepdim=True)  # (B, 2R + 1)
     # separable, one kernel per image: images as channels of one grouped convolution
     y = x.transpose(0, 1)  # (1, B, H, W)
     y = F.conv2d(F.pad(y, (R, R, 0, 0), mode="replicate"), g[:, None, None, :], groups=B)

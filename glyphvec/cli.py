@@ -299,7 +299,7 @@ def _given_on_command_line(given: dict, renames: dict) -> dict:
               help="Steps at full template weight before it decays.")
 @click.option("--template-decay", default=500.0, show_default=True,
               help="Decay constant of the template weight (steps).")
-@click.option("--damage", default=0.0, show_default=True,
+@click.option("--damage", default=0.0, show_default=True, type=click.FloatRange(0, 1),
               help="Fraction of input images damaged (erased blob, cut band, noise, blur; "
               "the target stays the clean outline): a prior for `repair`.")
 @click.option("--time-limit", default=0.0, help="Stop with a checkpoint after N minutes.")

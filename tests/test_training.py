@@ -499,3 +499,9 @@ def test_damage_training_resumes_exactly_and_differs_from_clean(tiny_data, tmp_p
     assert _train(tiny_data, c, 4).exit_code == 0  # same seed, clean inputs
     wc = load_file(c / "model.safetensors")
     assert any(not np.array_equal(wa[k].numpy(), wc[k].numpy()) for k in wa)
+
+
+def test_damage_outside_0_1_is_refused_before_anything_is_written(tiny_data, tmp_path):
+    r = _train(tiny_data, tmp_path / "r", 2, "--damage", "30")
+    assert r.exit_code == 2 and "--damage" in r.output
+    assert not (tmp_path / "r").exists()
