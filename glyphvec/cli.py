@@ -267,6 +267,28 @@ def _given_on_command_line(given: dict, renames: dict) -> dict:
     return out
 
 
+def _resumed_settings(out: Path, config_cls, given: dict, renames: dict, what: str,
+                      check=None) -> tuple[dict, dict]:
+    """For --resume: the run's saved ``config.json`` and the ``config_cls`` fields to build
+    its config from — the run's own values, except those this command line gives
+    (:func:`_given_on_command_line`).  ``data``, ``out`` and ``model`` are left to the
+    caller: a run trains in the --out it is given (a copied run folder once trained into
+    the folder its config.json named).  ``check(saved)`` may raise on a bad file."""
+    import dataclasses
+    from .errors import GlyphvecError
+    try:
+        saved = json.loads((out / "config.json").read_text())
+        if check is not None:
+            check(saved)
+        names = {f.name for f in dataclasses.fields(config_cls)} - {"model", "data", "out"}
+        kept = {k: v for k, v in saved.items() if k in names}
+    except (ValueError, KeyError, TypeError, AttributeError) as e:
+        raise GlyphvecError(f"not a glyphvec {what} ({str(e)[:80]})",
+                            out / "config.json") from None
+    kept.update(_given_on_command_line(given, renames))
+    return saved, kept
+
+
 @main.command()
 @click.option("--data", required=True, type=click.Path(path_type=Path))
 @click.option("--out", required=True, type=click.Path(path_type=Path))
@@ -326,25 +348,16 @@ def train(data, out, steps, batch, lr, loss, no_surface, no_alignment, templates
     if resume and (out / "config.json").exists():
         # the run's own settings, except what this command line says explicitly
         # (e.g. more --steps, another --lr or --time-limit); the model cannot change
-        import dataclasses
-        from .errors import GlyphvecError
-        try:
-            saved = json.loads((out / "config.json").read_text())
-            ModelConfig.from_json(json.dumps(saved["model"]))
-        except (ValueError, KeyError, TypeError) as e:
-            raise GlyphvecError(f"not a glyphvec run configuration ({str(e)[:80]})",
-                                out / "config.json") from None
         given = {"steps": steps, "batch": batch, "lr": lr, "ckpt_every": ckpt_every,
                  "val_every": val_every, "val_samples": val_samples, "device": device,
                  "threads": threads, "time_limit_min": time_limit,
                  "align_region": align_region, "lr_schedule": lr_schedule,
-                 "damage": damage}
-        fields = {f.name for f in dataclasses.fields(TrainConfig)} - {"model", "data", "out"}
-        kept = {k: v for k, v in saved.items() if k in fields}
-        given.update({"surface": not no_surface, "alignment": not no_alignment, "loss": loss})
-        kept.update(_given_on_command_line(given, {"time_limit": "time_limit_min",
-                                                   "no_surface": "surface",
-                                                   "no_alignment": "alignment"}))
+                 "damage": damage, "surface": not no_surface,
+                 "alignment": not no_alignment, "loss": loss}
+        saved, kept = _resumed_settings(
+            out, TrainConfig, given, {"time_limit": "time_limit_min",
+                                      "no_surface": "surface", "no_alignment": "alignment"},
+            "run configuration", check=lambda d: ModelConfig.from_json(json.dumps(d["model"])))
         cfg = TrainConfig(str(data), str(out), model=ModelConfig.from_json(
             json.dumps(saved["model"])), **kept)
     r = run_train(cfg, resume=resume, progress=not Ctx.quiet)
@@ -381,22 +394,11 @@ def train_classifier(data, out, init, arch, steps, batch, lr, no_augment, ckpt_e
     given["init"] = cfg.init  # --resume --init NEW: the run's predictor file has moved
     if resume and (out / "config.json").exists():
         # the run's own settings, except what this command line says explicitly
-        import dataclasses
-        from .errors import GlyphvecError
-        try:
-            saved = json.loads((out / "config.json").read_text())
-            # --data and --out are this command line's: a copied run folder trains where
-            # it now is (it used to write into the folder its config.json named)
-            names = {f.name for f in dataclasses.fields(ClassifierTrainConfig)} - {"data",
-                                                                                  "out"}
-            kept = {k: v for k, v in saved.items() if k in names}
-            kept.update(data=str(data), out=str(out))
-            kept.update(_given_on_command_line(given, {"time_limit": "time_limit_min",
-                                                       "no_augment": "augment"}))
-            cfg = ClassifierTrainConfig(**kept)
-        except (ValueError, TypeError) as e:
-            raise GlyphvecError(f"not a glyphvec classifier run ({str(e)[:80]})",
-                                out / "config.json") from None
+        _, kept = _resumed_settings(out, ClassifierTrainConfig, given,
+                                    {"time_limit": "time_limit_min", "no_augment": "augment"},
+                                    "classifier run")
+        kept.setdefault("init", cfg.init)
+        cfg = ClassifierTrainConfig(str(data), str(out), **kept)
     r = run(cfg, resume=resume, progress=not Ctx.quiet)
     acc = r.get("last_val_accuracy")
     log(f"trained the classifier to step {r['step']} in {r['wall_s']:.0f} s"
