@@ -173,6 +173,11 @@ REPAIR_ROBUST_PX = 2.0
 REPAIR_SPECK_PX2 = 6.0  # contours smaller than this (px² at 128²) are noise, not glyph
 #: an image whose grey edge band is wider than this (pixels) is treated as blurred
 BLURRED_EDGE_PX = 2.5
+#: deconvolution of a blurred image (:func:`blur_target`): Richardson–Lucy iterations, the
+#: blur widths tried (times the estimate of :func:`blur_sigma`) and the grey levels tried
+DEBLUR_ITERS = 30
+DEBLUR_SIGMA_SCALES = (1.0, 0.85, 0.7, 0.55, 0.4)
+DEBLUR_LEVELS = (0.2, 0.25, 0.3, 0.35, 0.4, 0.45, 0.5)
 
 
 def edge_width(ink: np.ndarray) -> float:
@@ -186,24 +191,106 @@ def edge_width(ink: np.ndarray) -> float:
     return float(((ink > 0.05) & (ink < 0.95)).sum()) / max(length, 1.0)
 
 
-def ink_level(ink: np.ndarray, lo: float = 0.15) -> float:
-    """The grey level of the glyph's edge in ``ink`` (in [0, 1], despeckled if noisy).
+def blur_sigma(ink: np.ndarray) -> float:
+    """The standard deviation in pixels of a Gaussian blur that would give ``ink`` its
+    steepest edges: a blurred step has a peak slope of 1 / (√(2π) σ) (σ² includes the
+    1/12 of a pixel's box filter). On a stroke thinner than the blur the slope is lower,
+    so σ comes out too large there; :func:`blur_target` tries smaller ones as well."""
+    import math
+    gy, gx = np.gradient(np.asarray(ink, np.float64))
+    g = np.hypot(gx, gy)
+    edge = g > 0.01
+    if not edge.any():
+        return 0.0
+    m = float(np.percentile(g[edge], 99.5))
+    return math.sqrt(max(1.0 / (2 * math.pi * m * m) - 1.0 / 12, 0.0))
 
-    0.5, unless the image is blurred (:func:`edge_width`): then the level whose contour
-    encloses as many pixels as the image has ink, clamped to [``lo``, 0.5].  A blur spreads
-    ink but keeps its sum, and a thin stroke it dims below 0.5 would drop out of the 0.5
-    contour (a 2.5 px stroke blurred by radius 2 peaks at 0.44).  The balance puts the edge
-    of any stroke about half a pixel out (a blur rounds corners, which pulls the level
-    down; measured in docs/repair.md), and on a sharp image it is ill-conditioned (it
-    falls among the few edge pixels), hence the blur test first."""
-    if edge_width(ink) < BLURRED_EDGE_PX:
-        return 0.5
-    v = np.asarray(ink, np.float64).ravel()
-    n = int(round(float(v.sum())))  # pixels of ink; the level is the n-th largest value
-    if n <= 0 or n >= len(v):
-        return 0.5
-    k = len(v) - 1 - n
-    return float(np.clip(np.partition(v, k)[k], lo, 0.5))
+
+def _gaussian(x, sigmas):
+    """A stack ``x`` (S, H, W) of images, image k blurred by a Gaussian of ``sigmas[k]``
+    pixels (edges repeat): one separable grouped convolution for the whole stack."""
+    import math
+    import torch
+    import torch.nn.functional as F
+    sig = torch.as_tensor(sigmas, dtype=x.dtype)
+    R = max(int(math.ceil(3.5 * float(sig.max()))), 1)
+    k = torch.arange(-R, R + 1, dtype=x.dtype)
+    g = torch.exp(-k[None] ** 2 / (2 * sig[:, None] ** 2))
+    g = g / g.sum(1, keepdim=True)  # (S, 2R + 1)
+    S = x.shape[0]
+    y = F.conv2d(F.pad(x[None], (R, R, 0, 0), mode="replicate"), g[:, None, None, :], groups=S)
+    y = F.conv2d(F.pad(y, (0, 0, R, R), mode="replicate"), g[:, None, :, None], groups=S)
+    return y[0]
+
+
+def deblur(ink: np.ndarray, sigmas, iters: int = DEBLUR_ITERS) -> np.ndarray:
+    """Richardson–Lucy deconvolution of ``ink`` (H, W, in [0, 1]) by a Gaussian of each of
+    ``sigmas`` pixels → (len(sigmas), H, W), kept ≤ 1 at every iteration (ink is at most
+    full): the blur undone as far as the image allows, so that edges are steep again and
+    strokes the blur dimmed regain their full ink."""
+    import torch
+    sigmas = list(np.atleast_1d(np.asarray(sigmas, np.float64)))
+    d = torch.tensor(np.asarray(ink, np.float32)).clamp(1e-4, 1.0)[None].repeat(
+        len(sigmas), 1, 1)
+    u = d.clone()
+    for _ in range(iters):
+        u = (u * _gaussian(d / _gaussian(u, sigmas).clamp(min=1e-6), sigmas)).clamp(max=1.0)
+    return u.clamp(0, 1).numpy().astype(np.float64)
+
+
+def _render_px(outline: Outline, h: int, w: int) -> np.ndarray:
+    """Coverage in [0, 1] of a polygonal outline (as :func:`~glyphvec.trace.iso_outline`
+    gives) in image pixels (y down) on an h × w grid."""
+    from fontTools.pens.freetypePen import FreeTypePen
+    pen = FreeTypePen(None)
+    for c in outline.contours:  # polylines: the segments' start points are the vertices
+        pen.moveTo((float(c[0, 0, 0]), h - float(c[0, 0, 1])))
+        for x, y in c[1:, 0]:
+            pen.lineTo((float(x), h - float(y)))
+        pen.closePath()
+    buf, _ = pen.buffer(width=w, height=h)
+    return np.frombuffer(buf, dtype=np.uint8).reshape(h, w).astype(np.float64) / 255
+
+
+def blur_target(ink: np.ndarray) -> tuple[np.ndarray, float]:
+    """The image and the grey level whose contour is the glyph's edge in ``ink`` (in [0, 1]):
+    ``(ink, 0.5)`` for a sharp image; for a blurred one (:func:`edge_width`) the
+    deconvolved image (:func:`deblur`) and level that best explain it: each candidate (σ
+    from :func:`blur_sigma` times each of ``DEBLUR_SIGMA_SCALES``, each level of
+    ``DEBLUR_LEVELS``) has its contour rendered, blurred by its σ and compared with the
+    image, and the closest wins. A thin stroke, dimmed below 0.5 by the blur, comes back at
+    its width, and corners the blur rounded come back sharp (docs/repair.md has the
+    measurements)."""
+    from .frame import Transform
+    from .trace import iso_outline
+    if edge_width(despeckle(ink)) < BLURRED_EDGE_PX:  # the median: noise is not blur
+        return ink, 0.5
+    ink = np.asarray(ink, np.float64)
+    s0 = blur_sigma(ink)
+    if s0 <= 0:
+        return ink, 0.5
+    import torch
+    h, w = ink.shape
+    px = Transform(1.0, 1.0, 0.0, 0.0)  # contours in image pixels, as _render_px takes them
+    sigmas = [s0 * f for f in DEBLUR_SIGMA_SCALES]
+    target = torch.tensor(ink, dtype=torch.float32)
+    best = (float("inf"), ink, 0.5)
+    for sigma, u in zip(sigmas, deblur(ink, sigmas)):
+        levels, renders = [], []
+        for level in DEBLUR_LEVELS:
+            o = iso_outline(u, px, level)
+            if o.contours:
+                levels.append(level)
+                renders.append(_render_px(o, h, w))
+        if not levels:
+            continue
+        model = _gaussian(torch.tensor(np.stack(renders), dtype=torch.float32),
+                          [sigma] * len(levels))
+        err = ((model - target[None]) ** 2).mean((1, 2))
+        k = int(torch.argmin(err))
+        if float(err[k]) < best[0]:
+            best = (float(err[k]), u, levels[k])
+    return best[1], best[2]
 
 
 def despeckle(raster) -> np.ndarray:
@@ -245,8 +332,8 @@ def repair_batch(pred, rasters, transforms, chars, fulls=None, steps: int = REPA
             transform = Transform(1.0 / ink.shape[1], 1.0 / ink.shape[0], 0, 0)
         else:
             ink = np.asarray(full, np.float32)
-        target = iso_outline(ink, transform, ink_level(despeckle(ink)),
-                             min_area=REPAIR_SPECK_PX2 / 128 ** 2)
+        edge, level = blur_target(ink)
+        target = iso_outline(edge, transform, level, min_area=REPAIR_SPECK_PX2 / 128 ** 2)
         targets.append(target)
     todo = [k for k, t in enumerate(targets) if t.contours]
     if todo:

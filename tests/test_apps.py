@@ -228,21 +228,41 @@ def _thin_bar(width_px: float, blur: float = 0.0) -> np.ndarray:
     return ink
 
 
-def test_a_blurred_thin_stroke_keeps_its_width_in_the_repair_target():
-    from glyphvec.apps import edge_width, ink_level
+def test_a_blurred_stroke_keeps_its_width_in_the_repair_target():
+    from glyphvec.apps import blur_target, edge_width
     from glyphvec.frame import Transform
     from glyphvec.trace import iso_outline
 
     def width(ink):
-        o = iso_outline(ink, Transform(1, 1, 0, 0), ink_level(ink))
+        edge, level = blur_target(ink)
+        o = iso_outline(edge, Transform(1, 1, 0, 0), level)
         xs = np.concatenate([c[:, 0, 0] for c in o.contours])
         return xs.max() - xs.min()
     sharp = _thin_bar(2.5)
-    assert edge_width(sharp) < 1.5 and ink_level(sharp) == 0.5
+    edge, level = blur_target(sharp)
+    assert edge_width(sharp) < 1.5 and level == 0.5 and edge is sharp  # left as it is
     assert abs(width(sharp) - 2.5) < 0.25  # marching squares between pixel centres
-    for w in (2.5, 4, 8, 20):
+    # at 0.5 the thin ones would vanish from the blurred image: their peak is below 0.5
+    assert _thin_bar(2.5, blur=2).max() < 0.5
+    for w in (1.5, 2.5, 4, 8, 20):
         blurred = _thin_bar(w, blur=2)
         assert edge_width(blurred) > 4
-        assert abs(width(blurred) - w) < 1.2, w  # about half a pixel out on each side
-    # at 0.5 the thin one would vanish: its blurred peak is below 0.5
-    assert _thin_bar(2.5, blur=2).max() < 0.5
+        assert abs(width(blurred) - w) < 0.5, w  # the ink balance was ~1 px out
+    assert abs(width(_thin_bar(8, blur=3)) - 8) < 0.5
+
+
+def test_blur_sigma_and_deblur_undo_a_gaussian_blur():
+    from glyphvec.apps import blur_sigma, deblur
+    for sigma in (1.5, 2, 3):
+        ink = _thin_bar(20, blur=sigma)
+        assert abs(blur_sigma(ink) - sigma) < 0.3 * sigma, sigma
+    assert blur_sigma(_thin_bar(20)) < 0.8  # sharp: the box filter of a pixel alone
+    assert blur_sigma(np.zeros((16, 16))) == 0.0
+    ink = _thin_bar(8, blur=2)
+    u = deblur(ink, [2.0, 1.0])
+    assert u.shape == (2, 128, 128) and u.min() >= 0 and u.max() <= 1
+    row = u[0, 64]
+    assert np.abs(np.diff(row)).max() > 0.6  # a steep edge again (blurred: < 0.2)
+    assert np.abs(np.diff(ink[64])).max() < 0.2
+    assert abs((row > 0.5).sum() - 8) <= 1  # at its width
+    assert abs(u[0].sum() - ink.sum()) < 0.03 * ink.sum()  # ink kept
