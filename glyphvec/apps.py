@@ -171,6 +171,10 @@ def mix_outline(pred, style_q: Query, structure_q: Query, refine_steps: int | No
 REPAIR_STEPS = 100
 REPAIR_ROBUST_PX = 2.0
 REPAIR_SPECK_PX2 = 6.0  # contours smaller than this (px² at 128²) are noise, not glyph
+#: passes of network + refinement; each pass after the first shows the network the image
+#: with the last pass's curves filled in, so that where ink is missing its prior comes
+#: from a whole letter (docs/repair.md)
+REPAIR_PASSES = 3
 #: an image whose grey edge band is wider than this (pixels) is treated as blurred
 BLURRED_EDGE_PX = 2.5
 #: deconvolution of a blurred image (:func:`blur_target`): Richardson–Lucy iterations, the
@@ -306,15 +310,18 @@ def despeckle(raster) -> np.ndarray:
 
 
 def repair_curves(pred, raster, transform, ch, full=None, steps: int = REPAIR_STEPS,
-                  robust_px: float = REPAIR_ROBUST_PX) -> CurveSet:
-    """The network's curves for a damaged raster, refined robustly against its 0.5
-    iso-contour (``full``: the source image ink, else the raster itself)."""
-    return repair_batch(pred, [raster], [transform], [ch], [full], steps, robust_px)[0]
+                  robust_px: float = REPAIR_ROBUST_PX, passes: int = REPAIR_PASSES) -> CurveSet:
+    """The network's curves for a damaged raster, refined robustly against its edge
+    (:func:`blur_target`; ``full``: the source image ink, else the raster itself)."""
+    return repair_batch(pred, [raster], [transform], [ch], [full], steps, robust_px,
+                        passes)[0]
 
 
 def repair_batch(pred, rasters, transforms, chars, fulls=None, steps: int = REPAIR_STEPS,
-                 robust_px: float = REPAIR_ROBUST_PX) -> list[CurveSet]:
-    """``repair_curves`` for many glyphs in one batch (one network pass, one refinement)."""
+                 robust_px: float = REPAIR_ROBUST_PX,
+                 passes: int = REPAIR_PASSES) -> list[CurveSet]:
+    """``repair_curves`` for many glyphs in one batch (each pass: one network call, one
+    refinement of all)."""
     from .frame import Transform
     from .refine import RefineConfig, refine
     from .trace import iso_outline
@@ -336,16 +343,29 @@ def repair_batch(pred, rasters, transforms, chars, fulls=None, steps: int = REPA
         target = iso_outline(edge, transform, level, min_area=REPAIR_SPECK_PX2 / 128 ** 2)
         targets.append(target)
     todo = [k for k, t in enumerate(targets) if t.contours]
-    if todo:
-        done = refine([curves[k] for k in todo], [targets[k] for k in todo],
-                      RefineConfig(steps=steps, robust_px=robust_px))
+    cfg = RefineConfig(steps=steps, robust_px=robust_px)
+    for n in range(max(passes, 1) if todo else 0):
+        if n:  # the image with the last pass's curves filled in: a prior from a whole letter
+            filled = [_filled(rasters[k], curves[k]) for k in todo]
+            for k, cs in zip(todo, pred.curves(filled, [chars[k] for k in todo],
+                                               [transforms[k] for k in todo])):
+                curves[k] = cs
+        done = refine([curves[k] for k in todo], [targets[k] for k in todo], cfg)
         for k, cs in zip(todo, done):
             curves[k] = cs
     return curves
 
 
+def _filled(raster, cs: CurveSet) -> np.ndarray:
+    """The network's view of ``raster`` (despeckled) with the area of ``cs`` inked in."""
+    from .raster import rasterize
+    r = despeckle(np.asarray(raster))
+    ink = rasterize(cs.outline(), r.shape[0])
+    return np.maximum(r, ink if r.dtype == np.uint8 else ink.astype(r.dtype) / 255)
+
+
 def repair_image(pred, path: Path, out: Path, letter: str | None, force: bool = False,
-                 log=None, steps: int = REPAIR_STEPS) -> dict:
+                 log=None, steps: int = REPAIR_STEPS, passes: int = REPAIR_PASSES) -> dict:
     """A damaged glyph image → curves from the learned prior, refined robustly so that
     noise and gaps are not traced (``steps=0``: the network alone).
 
@@ -359,7 +379,7 @@ def repair_image(pred, path: Path, out: Path, letter: str | None, force: bool = 
         raise GlyphvecError(f"output {names[0]} exists (use --force to overwrite)", path)
     q = load_query(pred, str(path), letter, log=log)
     img = q.image
-    cs = repair_curves(pred, q.raster, q.transform, q.char, img.full, steps)
+    cs = repair_curves(pred, q.raster, q.transform, q.char, img.full, steps, passes=passes)
     outline = cs.outline("source")
     write_svg(names[0], glyph_svg(outline, image_size=img.size))
     d = cs.to_json()

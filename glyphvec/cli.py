@@ -745,8 +745,11 @@ def mix(style, structure, letter, model, grid, out, force):
 @click.option("--force", is_flag=True)
 @click.option("--refine-steps", default=100, show_default=True, type=click.IntRange(min=0),
               help="Robust refinement steps (0: the network's prior alone).")
+@click.option("--passes", default=3, show_default=True, type=click.IntRange(min=1),
+              help="Network + refinement passes; each after the first shows the network "
+                   "the image with the last curves filled in.")
 @handle_errors
-def repair(images, out, letter, model, force, refine_steps):
+def repair(images, out, letter, model, force, refine_steps, passes):
     """Vectorise noisy, broken or partly missing glyph images from the learned prior."""
     from .apps import repair_image
     from .errors import GlyphvecError
@@ -759,7 +762,7 @@ def repair(images, out, letter, model, force, refine_steps):
                disable=Ctx.quiet or len(images) < 2)
     for p in images:
         try:
-            repair_image(pred, p, out, letter, force, steps=refine_steps,
+            repair_image(pred, p, out, letter, force, steps=refine_steps, passes=passes,
                          log=lambda m: bar.write(m, file=sys.stderr))
         except (GlyphvecError, OSError, ValueError) as e:
             failures += 1

@@ -228,6 +228,49 @@ def _thin_bar(width_px: float, blur: float = 0.0) -> np.ndarray:
     return ink
 
 
+def test_each_repair_pass_shows_the_network_the_image_with_the_last_curves_filled_in(
+        tiny_model):
+    from glyphvec.apps import despeckle, repair_batch
+    from glyphvec.frame import Transform
+    from glyphvec.predict import Predictor
+    from glyphvec.raster import rasterize
+    img = np.zeros((128, 128), np.uint8)
+    img[20:108, 40:70] = 255
+    img[60:70, 40:70] = 0  # a cut through the stem
+    pred = Predictor(tiny_model, "cpu")
+    seen, made = [], []
+    real = pred.curves
+
+    def spy(rasters, chars, transforms):
+        seen.append([np.array(r) for r in rasters])
+        return real(rasters, chars, transforms)
+    pred.curves = spy
+    t = Transform(1 / 128, 1 / 128, 0, 0)
+    one = repair_batch(pred, [img], [t], ["D"], steps=5, passes=1)[0]
+    assert len(seen) == 1
+    seen.clear()
+    import glyphvec.refine as refine_mod
+    real_refine = refine_mod.refine
+
+    def keep(curves, *a, **k):
+        out = real_refine(curves, *a, **k)
+        made.append(out[0])
+        return out
+    refine_mod.refine = keep
+    try:
+        three = repair_batch(pred, [img], [t], ["D"], steps=5, passes=3)[0]
+    finally:
+        refine_mod.refine = real_refine
+    assert len(seen) == 3 and len(made) == 3
+    assert np.array_equal(seen[0][0], despeckle(img))  # the first pass: the image itself
+    for n in (1, 2):  # later ones: the image, plus the last pass's refined curves inked in
+        want = np.maximum(despeckle(img), rasterize(made[n - 1].outline(), 128))
+        assert np.array_equal(seen[n][0], want)
+        assert (seen[n][0] > img).any()
+    assert np.allclose(three.points, made[2].points)
+    assert not np.array_equal(three.points, one.points)
+
+
 def test_a_blurred_stroke_keeps_its_width_in_the_repair_target():
     from glyphvec.apps import blur_target, edge_width
     from glyphvec.frame import Transform
