@@ -210,35 +210,19 @@ def blur_sigma(ink: np.ndarray) -> float:
     return math.sqrt(max(1.0 / (2 * math.pi * m * m) - 1.0 / 12, 0.0))
 
 
-def _gaussian(x, sigmas):
-    """A stack ``x`` (S, H, W) of images, image k blurred by a Gaussian of ``sigmas[k]``
-    pixels (edges repeat): one separable grouped convolution for the whole stack."""
-    import math
-    import torch
-    import torch.nn.functional as F
-    sig = torch.as_tensor(sigmas, dtype=x.dtype)
-    R = max(int(math.ceil(3.5 * float(sig.max()))), 1)
-    k = torch.arange(-R, R + 1, dtype=x.dtype)
-    g = torch.exp(-k[None] ** 2 / (2 * sig[:, None] ** 2))
-    g = g / g.sum(1, keepdim=True)  # (S, 2R + 1)
-    S = x.shape[0]
-    y = F.conv2d(F.pad(x[None], (R, R, 0, 0), mode="replicate"), g[:, None, None, :], groups=S)
-    y = F.conv2d(F.pad(y, (0, 0, R, R), mode="replicate"), g[:, None, :, None], groups=S)
-    return y[0]
-
-
 def deblur(ink: np.ndarray, sigmas, iters: int = DEBLUR_ITERS) -> np.ndarray:
     """Richardson–Lucy deconvolution of ``ink`` (H, W, in [0, 1]) by a Gaussian of each of
     ``sigmas`` pixels → (len(sigmas), H, W), kept ≤ 1 at every iteration (ink is at most
     full): the blur undone as far as the image allows, so that edges are steep again and
     strokes the blur dimmed regain their full ink."""
     import torch
+    from .augment import gaussian
     sigmas = list(np.atleast_1d(np.asarray(sigmas, np.float64)))
     d = torch.tensor(np.asarray(ink, np.float32)).clamp(1e-4, 1.0)[None].repeat(
         len(sigmas), 1, 1)
     u = d.clone()
     for _ in range(iters):
-        u = (u * _gaussian(d / _gaussian(u, sigmas).clamp(min=1e-6), sigmas)).clamp(max=1.0)
+        u = (u * gaussian(d / gaussian(u, sigmas).clamp(min=1e-6), sigmas)).clamp(max=1.0)
     return u.clamp(0, 1).numpy().astype(np.float64)
 
 
@@ -274,6 +258,7 @@ def blur_target(ink: np.ndarray) -> tuple[np.ndarray, float]:
     if s0 <= 0:
         return ink, 0.5
     import torch
+    from .augment import gaussian
     h, w = ink.shape
     px = Transform(1.0, 1.0, 0.0, 0.0)  # contours in image pixels, as _render_px takes them
     sigmas = [s0 * f for f in DEBLUR_SIGMA_SCALES]
@@ -288,8 +273,8 @@ def blur_target(ink: np.ndarray) -> tuple[np.ndarray, float]:
                 renders.append(_render_px(o, h, w))
         if not levels:
             continue
-        model = _gaussian(torch.tensor(np.stack(renders), dtype=torch.float32),
-                          [sigma] * len(levels))
+        model = gaussian(torch.tensor(np.stack(renders), dtype=torch.float32),
+                         [sigma] * len(levels))
         err = ((model - target[None]) ** 2).mean((1, 2))
         k = int(torch.argmin(err))
         if float(err[k]) < best[0]:

@@ -64,20 +64,27 @@ def salt_and_pepper(x: torch.Tensor, gen: torch.Generator, lo: float = 0.01,
     return torch.where(flip, salt, x)
 
 
+def gaussian(x: torch.Tensor, sigmas, radius: int | None = None) -> torch.Tensor:
+    """A stack ``x`` (S, H, W), image k blurred by a Gaussian of ``sigmas[k]`` pixels
+    (edges repeat; kernel ``radius``, default 3.5 of the largest sigma): one separable
+    grouped convolution for the whole stack."""
+    sig = torch.as_tensor(sigmas, dtype=x.dtype)
+    R = radius if radius is not None else max(int(math.ceil(3.5 * float(sig.max()))), 1)
+    k = torch.arange(-R, R + 1).to(x.dtype)
+    g = torch.exp(-k[None] ** 2 / (2 * sig[:, None] ** 2))
+    g = g / g.sum(1, keepdim=True)  # (S, 2R + 1)
+    S = x.shape[0]
+    y = F.conv2d(F.pad(x[None], (R, R, 0, 0), mode="replicate"), g[:, None, None, :], groups=S)
+    y = F.conv2d(F.pad(y, (0, 0, R, R), mode="replicate"), g[:, None, :, None], groups=S)
+    return y[0]
+
+
 def blur(x: torch.Tensor, gen: torch.Generator, lo: float = 0.004,
          hi: float = 0.02) -> torch.Tensor:
     """A Gaussian blur, sigma ``lo``–``hi`` of the side (0.5–2.6 px at 128²)."""
-    B, W = x.shape[0], x.shape[-1]
-    sigma = _uniform(lo, hi, B, gen) * W
-    R = int(math.ceil(3 * hi * W))
-    k = torch.arange(-R, R + 1).float()
-    g = torch.exp(-k[None] ** 2 / (2 * sigma[:, None] ** 2))
-    g = g / g.sum(1, keepdim=True)  # (B, 2R + 1)
-    # separable, one kernel per image: images as channels of one grouped convolution
-    y = x.transpose(0, 1)  # (1, B, H, W)
-    y = F.conv2d(F.pad(y, (R, R, 0, 0), mode="replicate"), g[:, None, None, :], groups=B)
-    y = F.conv2d(F.pad(y, (0, 0, R, R), mode="replicate"), g[:, None, :, None], groups=B)
-    return y.transpose(0, 1)
+    W = x.shape[-1]
+    sigma = _uniform(lo, hi, x.shape[0], gen) * W
+    return gaussian(x[:, 0], sigma, int(math.ceil(3 * hi * W)))[:, None]
 
 
 _FUNCS = {"erase": erase_blobs, "cut": cut_bands, "noise": salt_and_pepper, "blur": blur}
