@@ -126,8 +126,10 @@ def vectorize_image(pred, path: Path, out: Path, letter: str | None, force: bool
         ch, confidence = pred.recognise([s.ink])[0]
     cs = pred.curves([s.ink], [ch], [s.transform])[0]
     if refine_steps != 0:
+        from .apps import blur_target
         from .trace import iso_outline
-        target = iso_outline(s.full, s.transform)
+        edge, level = blur_target(s.full)  # a blurred image: its edge, deconvolved
+        target = iso_outline(edge, s.transform, level)
         if target.contours:
             cs = refined([cs], [target], refine_steps, max_error, pred=pred)[0]
     outline = cs.outline("source")  # image pixels, y down

@@ -379,6 +379,35 @@ def test_image_refinement_follows_the_grey_edge(tiny_model, tmp_path):
     assert np.median(np.minimum(dx, dy)) < 0.5
 
 
+def _corner_gaps(loops, corners):
+    """Distance from each corner to the nearest point of the quadratic loops (pixels)."""
+    pts = []
+    for lp in loops:
+        lp = np.array(lp)
+        t = np.linspace(0, 1, 64)[:, None]
+        for i in range(0, len(lp), 2):
+            a, b, c = lp[i], lp[i + 1], lp[(i + 2) % len(lp)]
+            pts.append((1 - t) ** 2 * a + 2 * (1 - t) * t * b + t ** 2 * c)
+    pts = np.concatenate(pts)
+    return [float(np.min(np.linalg.norm(pts - c, axis=1))) for c in corners]
+
+
+def test_image_refinement_of_a_blurred_image_keeps_the_corners(tiny_model, tmp_path):
+    """Blurred by radius 4, a box's 0.5 contour cuts each corner by about 3 px; vectorize
+    refines against the deconvolved edge instead (apps.blur_target)."""
+    from PIL import Image, ImageFilter
+    img = Image.new("L", (200, 200), 255)
+    img.paste(0, (60, 40, 140, 160))
+    img.filter(ImageFilter.GaussianBlur(4)).save(tmp_path / "D.png")
+    out = tmp_path / "o"
+    r = CliRunner().invoke(main, ["vectorize", str(tmp_path / "D.png"), "-o", str(out),
+                                  "--model", str(tiny_model)])
+    assert r.exit_code == 0, r.output
+    g = json.loads((out / "D.json").read_text())["glyphs"][0]
+    gaps = _corner_gaps(g["pixels"][:1], [(60, 40), (140, 40), (140, 160), (60, 160)])
+    assert max(gaps) < 2.0, gaps
+
+
 def test_vectorize_max_error_records_where_curves_come_from(tiny_model, quad_font, tmp_path):
     import ufoLib2
     out = tmp_path / "ad"
