@@ -7,7 +7,7 @@ Held-out glyphs are rendered on the 128² canvas and corrupted four ways (seeded
 ``blur`` (Gaussian, radius 2 px), ``cut`` (a 5 px background band across the glyph).
 Each method sees the corrupted raster in the clean glyph's canvas frame and is scored
 against the *clean* outline with the metric of DESIGN.md §3: glyphvec repair (network,
-then robust refinement against the image's edge, ``apps.blur_target``), the
+then robust refinement against the image's edge, ``trace.blur_target``), the
 network alone, and potrace on the thresholded raster.
 """
 from __future__ import annotations

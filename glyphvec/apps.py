@@ -14,6 +14,7 @@ from .fonts import FONT_SUFFIXES, FontSource
 from .images import load_image
 from .outline import Outline
 from .sample import sample_glyph
+from .trace import blur_target, despeckle
 
 
 @dataclass
@@ -175,125 +176,6 @@ REPAIR_SPECK_PX2 = 6.0  # contours smaller than this (px² at 128²) are noise, 
 #: with the last pass's curves filled in, so that where ink is missing its prior comes
 #: from a whole letter (docs/repair.md)
 REPAIR_PASSES = 3
-#: an image whose grey edge band is wider than this (pixels) is treated as blurred
-BLURRED_EDGE_PX = 2.5
-#: deconvolution of a blurred image (:func:`blur_target`): Richardson–Lucy iterations, the
-#: blur widths tried (times the estimate of :func:`blur_sigma`) and the grey levels tried
-DEBLUR_ITERS = 30
-DEBLUR_SIGMA_SCALES = (1.0, 0.85, 0.7, 0.55, 0.4)
-DEBLUR_LEVELS = (0.2, 0.25, 0.3, 0.35, 0.4, 0.45, 0.5)
-
-
-def edge_width(ink: np.ndarray) -> float:
-    """The mean width in pixels of the grey band along the image's edges: grey pixels
-    (0.05–0.95) per pixel of 0.5 iso-contour; about 1 on a sharp anti-aliased glyph,
-    about 7 after a Gaussian blur of radius 2."""
-    from .frame import Transform
-    from .trace import iso_outline
-    o = iso_outline(ink, Transform(1.0, 1.0, 0.0, 0.0))
-    length = sum(float(np.linalg.norm(c[:, 2] - c[:, 0], axis=1).sum()) for c in o.contours)
-    return float(((ink > 0.05) & (ink < 0.95)).sum()) / max(length, 1.0)
-
-
-def blur_sigma(ink: np.ndarray) -> float:
-    """The standard deviation in pixels of a Gaussian blur that would give ``ink`` its
-    steepest edges: a blurred step has a peak slope of 1 / (√(2π) σ) (σ² includes the
-    1/12 of a pixel's box filter). On a stroke thinner than the blur the slope is lower,
-    so σ comes out too large there; :func:`blur_target` tries smaller ones as well."""
-    import math
-    gy, gx = np.gradient(np.asarray(ink, np.float64))
-    g = np.hypot(gx, gy)
-    edge = g > 0.01
-    if not edge.any():
-        return 0.0
-    m = float(np.percentile(g[edge], 99.5))
-    return math.sqrt(max(1.0 / (2 * math.pi * m * m) - 1.0 / 12, 0.0))
-
-
-def deblur(ink: np.ndarray, sigmas, iters: int = DEBLUR_ITERS) -> np.ndarray:
-    """Richardson–Lucy deconvolution of ``ink`` (H, W, in [0, 1]) by a Gaussian of each of
-    ``sigmas`` pixels → (len(sigmas), H, W), kept ≤ 1 at every iteration (ink is at most
-    full): the blur undone as far as the image allows, so that edges are steep again and
-    strokes the blur dimmed regain their full ink."""
-    import torch
-    from .augment import gaussian
-    sigmas = list(np.atleast_1d(np.asarray(sigmas, np.float64)))
-    d = torch.tensor(np.asarray(ink, np.float32)).clamp(1e-4, 1.0)[None].repeat(
-        len(sigmas), 1, 1)
-    u = d.clone()
-    for _ in range(iters):
-        u = (u * gaussian(d / gaussian(u, sigmas).clamp(min=1e-6), sigmas)).clamp(max=1.0)
-    return u.clamp(0, 1).numpy().astype(np.float64)
-
-
-def _render_px(outline: Outline, h: int, w: int) -> np.ndarray:
-    """Coverage in [0, 1] of a polygonal outline (as :func:`~glyphvec.trace.iso_outline`
-    gives) in image pixels (y down) on an h × w grid."""
-    from fontTools.pens.freetypePen import FreeTypePen
-    pen = FreeTypePen(None)
-    for c in outline.contours:  # polylines: the segments' start points are the vertices
-        pen.moveTo((float(c[0, 0, 0]), h - float(c[0, 0, 1])))
-        for x, y in c[1:, 0]:
-            pen.lineTo((float(x), h - float(y)))
-        pen.closePath()
-    buf, _ = pen.buffer(width=w, height=h)
-    return np.frombuffer(buf, dtype=np.uint8).reshape(h, w).astype(np.float64) / 255
-
-
-def blur_target(ink: np.ndarray) -> tuple[np.ndarray, float]:
-    """The image and the grey level whose contour is the glyph's edge in ``ink`` (in [0, 1]):
-    ``(ink, 0.5)`` for a sharp image; for a blurred one (:func:`edge_width`) the
-    deconvolved image (:func:`deblur`) and level that best explain it: each candidate (σ
-    from :func:`blur_sigma` times each of ``DEBLUR_SIGMA_SCALES``, each level of
-    ``DEBLUR_LEVELS``) has its contour rendered, blurred by its σ and compared with the
-    image, and the closest wins. A thin stroke, dimmed below 0.5 by the blur, comes back at
-    its width, and corners the blur rounded come back sharp (docs/repair.md has the
-    measurements)."""
-    from .frame import Transform
-    from .trace import iso_outline
-    if edge_width(despeckle(ink)) < BLURRED_EDGE_PX:  # the median: noise is not blur
-        return ink, 0.5
-    ink = np.asarray(ink, np.float64)
-    s0 = blur_sigma(ink)
-    if s0 <= 0:
-        return ink, 0.5
-    import torch
-    from .augment import gaussian
-    h, w = ink.shape
-    px = Transform(1.0, 1.0, 0.0, 0.0)  # contours in image pixels, as _render_px takes them
-    sigmas = [s0 * f for f in DEBLUR_SIGMA_SCALES]
-    target = torch.tensor(ink, dtype=torch.float32)
-    best = (float("inf"), ink, 0.5)
-    for sigma, u in zip(sigmas, deblur(ink, sigmas)):
-        levels, renders = [], []
-        for level in DEBLUR_LEVELS:
-            o = iso_outline(u, px, level)
-            if o.contours:
-                levels.append(level)
-                renders.append(_render_px(o, h, w))
-        if not levels:
-            continue
-        model = gaussian(torch.tensor(np.stack(renders), dtype=torch.float32),
-                         [sigma] * len(levels))
-        err = ((model - target[None]) ** 2).mean((1, 2))
-        k = int(torch.argmin(err))
-        if float(err[k]) < best[0]:
-            best = (float(err[k]), u, levels[k])
-    return best[1], best[2]
-
-
-def despeckle(raster) -> np.ndarray:
-    """A 3×3 median of a uint8 raster (or of ink in [0, 1], returned as such): removes
-    isolated noise pixels, keeps strokes wider than a pixel."""
-    from PIL import Image, ImageFilter
-    a = np.asarray(raster)
-    if a.dtype == np.uint8:
-        return np.asarray(Image.fromarray(a).filter(ImageFilter.MedianFilter(3)))
-    u8 = np.clip(np.rint(a * 255), 0, 255).astype(np.uint8)
-    return np.asarray(Image.fromarray(u8).filter(ImageFilter.MedianFilter(3)),
-                      np.float32) / 255
-
-
 def repair_curves(pred, raster, transform, ch, full=None, steps: int = REPAIR_STEPS,
                   robust_px: float = REPAIR_ROBUST_PX, passes: int = REPAIR_PASSES) -> CurveSet:
     """The network's curves for a damaged raster, refined robustly against its edge

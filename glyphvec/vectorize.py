@@ -126,8 +126,7 @@ def vectorize_image(pred, path: Path, out: Path, letter: str | None, force: bool
         ch, confidence = pred.recognise([s.ink])[0]
     cs = pred.curves([s.ink], [ch], [s.transform])[0]
     if refine_steps != 0:
-        from .apps import blur_target
-        from .trace import iso_outline
+        from .trace import blur_target, iso_outline
         edge, level = blur_target(s.full)  # a blurred image: its edge, deconvolved
         target = iso_outline(edge, s.transform, level)
         if target.contours:

@@ -272,9 +272,8 @@ def test_each_repair_pass_shows_the_network_the_image_with_the_last_curves_fille
 
 
 def test_a_blurred_stroke_keeps_its_width_in_the_repair_target():
-    from glyphvec.apps import blur_target, edge_width
     from glyphvec.frame import Transform
-    from glyphvec.trace import iso_outline
+    from glyphvec.trace import blur_target, edge_width, iso_outline
 
     def width(ink):
         edge, level = blur_target(ink)
@@ -295,7 +294,7 @@ def test_a_blurred_stroke_keeps_its_width_in_the_repair_target():
 
 
 def test_blur_sigma_and_deblur_undo_a_gaussian_blur():
-    from glyphvec.apps import blur_sigma, deblur
+    from glyphvec.trace import blur_sigma, deblur
     for sigma in (1.5, 2, 3):
         ink = _thin_bar(20, blur=sigma)
         assert abs(blur_sigma(ink) - sigma) < 0.3 * sigma, sigma

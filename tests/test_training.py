@@ -394,7 +394,7 @@ def _corner_gaps(loops, corners):
 
 def test_image_refinement_of_a_blurred_image_keeps_the_corners(tiny_model, tmp_path):
     """Blurred by radius 4, a box's 0.5 contour cuts each corner by about 3 px; vectorize
-    refines against the deconvolved edge instead (apps.blur_target)."""
+    refines against the deconvolved edge instead (trace.blur_target)."""
     from PIL import Image, ImageFilter
     img = Image.new("L", (200, 200), 255)
     img.paste(0, (60, 40, 140, 160))
