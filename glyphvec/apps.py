@@ -14,7 +14,7 @@ from .fonts import FONT_SUFFIXES, FontSource
 from .images import load_image
 from .outline import Outline
 from .sample import sample_glyph
-from .trace import blur_target, despeckle
+from .trace import blur_target, despeckle, iso_outline
 
 
 @dataclass
@@ -176,6 +176,8 @@ REPAIR_SPECK_PX2 = 6.0  # contours smaller than this (px² at 128²) are noise, 
 #: with the last pass's curves filled in, so that where ink is missing its prior comes
 #: from a whole letter (docs/repair.md)
 REPAIR_PASSES = 3
+
+
 def repair_curves(pred, raster, transform, ch, full=None, steps: int = REPAIR_STEPS,
                   robust_px: float = REPAIR_ROBUST_PX, passes: int = REPAIR_PASSES) -> CurveSet:
     """The network's curves for a damaged raster, refined robustly against its edge
@@ -191,10 +193,10 @@ def repair_batch(pred, rasters, transforms, chars, fulls=None, steps: int = REPA
     refinement of all)."""
     from .frame import Transform
     from .refine import RefineConfig, refine
-    from .trace import iso_outline
     # the prior sees a despeckled copy (salt-and-pepper noise misleads the network: 4.1 px
     # from the outline against 1.1 clean, docs/repair.md); refinement fits the image itself
-    curves = pred.curves([despeckle(r) for r in rasters], chars, transforms)
+    seen = [despeckle(r) for r in rasters]
+    curves = pred.curves(seen, chars, transforms)
     if steps <= 0:
         return curves
     targets = []
@@ -213,7 +215,7 @@ def repair_batch(pred, rasters, transforms, chars, fulls=None, steps: int = REPA
     cfg = RefineConfig(steps=steps, robust_px=robust_px)
     for n in range(max(passes, 1) if todo else 0):
         if n:  # the image with the last pass's curves filled in: a prior from a whole letter
-            filled = [_filled(rasters[k], curves[k]) for k in todo]
+            filled = [_filled(seen[k], curves[k]) for k in todo]
             for k, cs in zip(todo, pred.curves(filled, [chars[k] for k in todo],
                                                [transforms[k] for k in todo])):
                 curves[k] = cs
@@ -223,10 +225,10 @@ def repair_batch(pred, rasters, transforms, chars, fulls=None, steps: int = REPA
     return curves
 
 
-def _filled(raster, cs: CurveSet) -> np.ndarray:
-    """The network's view of ``raster`` (despeckled) with the area of ``cs`` inked in."""
+def _filled(seen: np.ndarray, cs: CurveSet) -> np.ndarray:
+    """The network's (despeckled) view of a raster with the area of ``cs`` inked in."""
     from .raster import rasterize
-    r = despeckle(np.asarray(raster))
+    r = np.asarray(seen)
     ink = rasterize(cs.outline(), r.shape[0])
     return np.maximum(r, ink if r.dtype == np.uint8 else ink.astype(r.dtype) / 255)
 
