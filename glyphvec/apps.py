@@ -14,7 +14,7 @@ from .fonts import FONT_SUFFIXES, FontSource
 from .images import load_image
 from .outline import Outline
 from .sample import sample_glyph
-from .trace import blur_target, despeckle, iso_outline
+from .trace import blur_target, despeckle, fill_gaps, iso_outline
 
 
 @dataclass
@@ -174,8 +174,9 @@ REPAIR_ROBUST_PX = 2.0
 REPAIR_SPECK_PX2 = 6.0  # contours smaller than this (px² at 128²) are noise, not glyph
 #: passes of network + refinement; each pass after the first shows the network the image
 #: with the last pass's curves filled in, so that where ink is missing its prior comes
-#: from a whole letter (docs/repair.md)
-REPAIR_PASSES = 3
+#: from a whole letter, and each refines against the image with that pass's prediction
+#: put in where ink is missing (:func:`~glyphvec.trace.fill_gaps`; docs/repair.md)
+REPAIR_PASSES = 5
 
 
 def repair_curves(pred, raster, transform, ch, full=None, steps: int = REPAIR_STEPS,
@@ -192,6 +193,7 @@ def repair_batch(pred, rasters, transforms, chars, fulls=None, steps: int = REPA
     """``repair_curves`` for many glyphs in one batch (each pass: one network call, one
     refinement of all)."""
     from .frame import Transform
+    from .raster import coverage_on
     from .refine import RefineConfig, refine
     # the prior sees a despeckled copy (salt-and-pepper noise misleads the network: 4.1 px
     # from the outline against 1.1 clean, docs/repair.md); refinement fits the image itself
@@ -199,7 +201,7 @@ def repair_batch(pred, rasters, transforms, chars, fulls=None, steps: int = REPA
     curves = pred.curves(seen, chars, transforms)
     if steps <= 0:
         return curves
-    targets = []
+    edges = []  # per glyph: the edge image, its level, its frame, its pixels per 128² pixel
     for k, (raster, transform) in enumerate(zip(rasters, transforms)):
         full = fulls[k] if fulls is not None else None
         if full is None:
@@ -209,18 +211,31 @@ def repair_batch(pred, rasters, transforms, chars, fulls=None, steps: int = REPA
         else:
             ink = np.asarray(full, np.float32)
         edge, level = blur_target(ink)
-        target = iso_outline(edge, transform, level, min_area=REPAIR_SPECK_PX2 / 128 ** 2)
-        targets.append(target)
-    todo = [k for k, t in enumerate(targets) if t.contours]
+        edges.append((edge, level, transform, 1.0 / (128 * abs(transform.sx))))
+
+    plain = {}  # per glyph: the contour of its edge image as it is
+
+    def target(k: int, cs: CurveSet):
+        edge, level, transform, px = edges[k]
+        filled = fill_gaps(edge, level, coverage_on(cs.outline(), transform, *edge.shape), px)
+        if filled is edge and k in plain:  # no gap: the contour as before
+            return plain[k]
+        o = iso_outline(filled, transform, level, min_area=REPAIR_SPECK_PX2 / 128 ** 2)
+        if filled is edge:
+            plain[k] = o
+        return o
+
     cfg = RefineConfig(steps=steps, robust_px=robust_px)
+    todo = [k for k, e in enumerate(edges) if (e[0] >= e[1]).any()]  # else: the network's
     for n in range(max(passes, 1) if todo else 0):
         if n:  # the image with the last pass's curves filled in: a prior from a whole letter
             filled = [_filled(seen[k], curves[k]) for k in todo]
             for k, cs in zip(todo, pred.curves(filled, [chars[k] for k in todo],
                                                [transforms[k] for k in todo])):
                 curves[k] = cs
-        done = refine([curves[k] for k in todo], [targets[k] for k in todo], cfg)
-        for k, cs in zip(todo, done):
+        targets = {k: target(k, curves[k]) for k in todo}
+        ok = [k for k in todo if targets[k].contours]  # specks only: the network's
+        for k, cs in zip(ok, refine([curves[k] for k in ok], [targets[k] for k in ok], cfg)):
             curves[k] = cs
     return curves
 

@@ -745,9 +745,10 @@ def mix(style, structure, letter, model, grid, out, force):
 @click.option("--force", is_flag=True)
 @click.option("--refine-steps", default=100, show_default=True, type=click.IntRange(min=0),
               help="Robust refinement steps (0: the network's prior alone).")
-@click.option("--passes", default=3, show_default=True, type=click.IntRange(min=1),
+@click.option("--passes", default=5, show_default=True, type=click.IntRange(min=1),
               help="Network + refinement passes; each after the first shows the network "
-                   "the image with the last curves filled in.")
+                   "the image with the last curves filled in, and each refines against "
+                   "the image with that prediction put in where ink is missing.")
 @handle_errors
 def repair(images, out, letter, model, force, refine_steps, passes):
     """Vectorise noisy, broken or partly missing glyph images from the learned prior."""

@@ -22,3 +22,16 @@ def rasterize(drawable, res: int = 128) -> np.ndarray:
 def coverage(drawable, res: int = 128) -> np.ndarray:
     """Filled area per pixel in [0, 1] (float32)."""
     return rasterize(drawable, res).astype(np.float32) / 255.0
+
+
+def coverage_on(drawable, transform, height: int, width: int) -> np.ndarray:
+    """Filled area per pixel in [0, 1] (float64) of a canvas-unit drawable on an image's
+    own ``height`` × ``width`` pixel grid, ``transform`` mapping that image's pixels (origin
+    top-left, y down) to the canvas, as an image input's frame does."""
+    from fontTools.pens.freetypePen import FreeTypePen
+    sx, _, _, sy, dx, dy = transform.inverse().affine()  # canvas → image pixels
+    pen = FreeTypePen(None)
+    # image pixels (y down) → FreeType pixel space (y up): x, height - y
+    drawable.draw(TransformPen(pen, (sx, 0, 0, -sy, dx, height - dy)))
+    buf, _ = pen.buffer(width=width, height=height)
+    return np.frombuffer(buf, dtype=np.uint8).reshape(height, width).astype(np.float64) / 255

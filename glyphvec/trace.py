@@ -147,6 +147,45 @@ def blur_target(ink: np.ndarray) -> tuple[np.ndarray, float]:
     return best[1], best[2]
 
 
+#: :func:`fill_gaps`: missing ink is where the prior has ink, the image has none, and a disk
+#: of this radius (pixels at 128²) fits; thinner disagreements are the prior's own misfit
+GAP_RADIUS_PX = 2.5
+#: ... and the filled region reaches this much further (pixels at 128²): to the rims, and
+#: into the corners of a square gap ((√2 − 1) × the radius = 1.04 px from the erosion's
+#: rounded ones); measured on the repair bench: 0.5 px erase 0.412, 1.0 0.382, 1.5 0.431
+GAP_GROW_PX = 1.1
+
+
+def fill_gaps(edge: np.ndarray, level: float, prior: np.ndarray, px: float = 1.0,
+              radius_px: float | None = None, grow_px: float | None = None) -> np.ndarray:
+    """``edge`` (an image's ink, or its deconvolution, whose ``level`` contour is the
+    glyph's edge) with the prior's ink ``prior`` (coverage in [0, 1] on the same grid) put
+    in where ink is missing: where the prior has ink and the image none, in a region wide
+    enough to hold a disk of ``radius_px`` (an erased blob, a cut through a stroke), and
+    ``grow_px`` beyond it. Narrower disagreements (the prior a pixel or two off along an
+    edge) are left to the image, and where nothing is missing ``edge`` itself comes back.
+    ``px``: image pixels per pixel at 128²; the sizes default to ``GAP_RADIUS_PX`` and
+    ``GAP_GROW_PX`` as they are when called.
+
+    Repair refines the curves against the contour of the result, so the rims of a gap pull
+    nothing and the prior's shape stands where the image has nothing to say
+    (docs/repair.md)."""
+    from scipy import ndimage
+    radius_px = GAP_RADIUS_PX if radius_px is None else radius_px
+    grow_px = GAP_GROW_PX if grow_px is None else grow_px
+    e = np.asarray(edge, np.float64)
+    prior = np.asarray(prior, np.float64)
+    miss = (prior > 0.5) & (e < level)
+    if not miss.any():
+        return edge  # nothing missing: ``edge`` itself, as given
+    # erosion by a disk of radius r: what lies further than r from every other pixel
+    inner = ndimage.distance_transform_edt(np.pad(miss, 1))[1:-1, 1:-1] > radius_px * px
+    if not inner.any():
+        return edge
+    region = ndimage.distance_transform_edt(~inner) <= (radius_px + grow_px) * px
+    return np.where(region, np.maximum(e, prior), e)
+
+
 def despeckle(raster) -> np.ndarray:
     """A 3×3 median of a uint8 raster (or of ink in [0, 1], returned as such): removes
     isolated noise pixels, keeps strokes wider than a pixel."""

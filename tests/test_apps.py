@@ -308,3 +308,71 @@ def test_blur_sigma_and_deblur_undo_a_gaussian_blur():
     assert np.abs(np.diff(ink[64])).max() < 0.2
     assert abs((row > 0.5).sum() - 8) <= 1  # at its width
     assert abs(u[0].sum() - ink.sum()) < 0.03 * ink.sum()  # ink kept
+
+
+def _bar_ink(x0, x1, y0, y1, size=128):
+    ink = np.zeros((size, size))
+    ink[y0:y1, x0:x1] = 1.0
+    return ink
+
+
+def test_fill_gaps_puts_the_prior_in_where_a_stroke_is_cut_and_nowhere_else():
+    from glyphvec.trace import fill_gaps
+    bar = _bar_ink(50, 62, 20, 108)  # a 12 px stem
+    cut = bar.copy()
+    cut[60:66] = 0  # a 6 px band across it
+    assert np.array_equal(fill_gaps(cut, 0.5, bar), bar)  # the gap takes the prior's ink
+    fat = _bar_ink(48, 64, 18, 110)  # a prior 2 px too wide all round: its own misfit
+    assert np.array_equal(fill_gaps(bar, 0.5, fat), bar)  # the image's edge stands
+    assert fill_gaps(bar, 0.5, fat) is bar and fill_gaps(bar, 0.5, bar) is bar  # as given
+    both = fill_gaps(cut, 0.5, fat)
+    assert both[60:66, 50:62].min() == 1.0  # the gap is filled, from rim to rim
+    far = np.r_[20:52, 74:108]  # away from the gap the image's edge stands
+    assert np.array_equal(both[far], bar[far])
+    assert both[:, 48:64].max(0)[[0, -1]].tolist() == [1.0, 1.0]  # the prior's width in it
+    # a gap narrower than the disk (a 4 px stem cut) is left alone: the rule has a size
+    thin, thin_cut = _bar_ink(60, 64, 20, 108), _bar_ink(60, 64, 20, 108)
+    thin_cut[60:70] = 0
+    assert np.array_equal(fill_gaps(thin_cut, 0.5, thin), thin_cut)
+    # the sizes are pixels at 128²: an image four times as large, with px=4, is the same
+    big = lambda a: np.kron(a, np.ones((4, 4)))  # noqa: E731
+    assert np.array_equal(fill_gaps(big(cut), 0.5, big(bar), px=4), big(bar))
+    assert np.array_equal(fill_gaps(big(bar), 0.5, big(fat), px=4), big(bar))
+    assert not np.array_equal(fill_gaps(big(bar), 0.5, big(fat), px=1), big(bar))
+
+
+def test_repair_keeps_the_prior_across_a_cut_instead_of_pinching_to_its_rims():
+    from glyphvec.apps import repair_batch
+    from glyphvec.curves import CurveSet, Topology
+    from glyphvec.frame import Transform
+    from glyphvec.metrics import score
+    from glyphvec.outline import Outline
+    from glyphvec.raster import coverage
+    x0, x1, y0, y1 = 50, 66, 20, 108  # a 16 px stem, its sides in curves of 4 px or so
+    down, up = np.linspace(y0, y1, 23), np.linspace(y1, y0, 23)
+    ring = np.concatenate([[[x, y0] for x in np.linspace(x0, x1, 5)[:-1]],
+                           [[x1, y] for y in down[:-1]],
+                           [[x, y1] for x in np.linspace(x1, x0, 5)[:-1]],
+                           [[x0, y] for y in up[:-1]]]) / 128
+    pts = np.stack([ring, 0.5 * (ring + np.roll(ring, -1, 0))], 1)
+    t = Transform(1 / 128, 1 / 128, 0, 0)
+    truth = CurveSet(pts, Topology((len(ring),)), transform=t, character="I")
+
+    class Prior:  # a network that knows the letter: the whole stem, whatever it sees
+        def curves(self, rasters, chars, transforms):
+            return [CurveSet(truth.points.copy(), truth.topology, transform=t,
+                             character="I") for _ in rasters]
+    img = np.zeros((128, 128), np.uint8)
+    img[y0:y1, x0:x1] = 255
+    img[58:66] = 0  # an 8 px cut through the stem
+    out = repair_batch(Prior(), [img], [t], ["I"], steps=60, passes=2)[0]
+    err = score(Outline(truth.loops()), out.outline())["chamfer_px"]
+    assert err < 0.1, err  # refined against the raw edge, the sides bend into the gap
+    assert coverage(out.outline())[58:66, 51:65].min() > 0.95
+
+
+def test_repair_command_defaults_are_the_library_defaults():
+    from glyphvec import apps
+    from glyphvec.cli import repair
+    d = {p.name: p.default for p in repair.params}
+    assert d["passes"] == apps.REPAIR_PASSES and d["refine_steps"] == apps.REPAIR_STEPS
