@@ -1,13 +1,16 @@
 """Repair of damaged glyph images: glyphvec against potrace on the same corrupted rasters.
 
     python bench/repair.py --data DATA [--split val --faces 10] [--out docs/repair.md]
+                           [--sheet docs/repair.png --sheet-letters AGKRS]
+                           [--passes N --gap-radius PX --gap-grow PX]   (variants)
 
 Held-out glyphs are rendered on the 128² canvas and corrupted four ways (seeded):
 ``erase`` (a disk removing ~15% of the ink), ``noise`` (salt and pepper on 6% of pixels),
 ``blur`` (Gaussian, radius 2 px), ``cut`` (a 5 px background band across the glyph).
 Each method sees the corrupted raster in the clean glyph's canvas frame and is scored
 against the *clean* outline with the metric of DESIGN.md §3: glyphvec repair (network,
-then robust refinement against the image's edge, ``trace.blur_target``), the
+then robust refinement against the image's edge, ``trace.blur_target``, with the
+network's ink put in where the image's is missing, ``trace.fill_gaps``, in passes), the
 network alone, and potrace on the thresholded raster.
 """
 from __future__ import annotations
@@ -61,13 +64,51 @@ def corrupt(raster: np.ndarray, kind: str, rng) -> np.ndarray:
 KINDS = ("clean", "erase", "noise", "blur", "cut")
 
 
+def sheet(shown, out: Path, name: str, tile: int = 128) -> None:
+    """Rows: corruptions; per letter, the damaged raster and the repaired glyph."""
+    from PIL import Image, ImageDraw
+    from glyphvec.preview import draw_curveset
+    from glyphvec.raster import rasterize
+    kinds = list(dict.fromkeys(k for k, *_ in shown))
+    chars = list(dict.fromkeys(c for _, c, *_ in shown))
+    head, left = 18, 48
+    im = Image.new("RGB", (left + 2 * tile * len(chars), head + tile * len(kinds)), "white")
+    d = ImageDraw.Draw(im)
+    d.text((4, 3), f"{name}: damaged input | glyphvec repair", fill=(0, 0, 0))
+    for kind, ch, r, cs, _ in shown:
+        y = head + kinds.index(kind) * tile
+        x = left + 2 * tile * chars.index(ch)
+        im.paste(Image.fromarray(255 - np.asarray(r, np.uint8)).convert("RGB"), (x, y))
+        fill = rasterize(cs.outline(), tile)
+        im.paste(Image.fromarray(255 - (fill * 0.35).astype(np.uint8)).convert("RGB"),
+                 (x + tile, y))
+        draw_curveset(d, cs, tile, x + tile, y, points=False)
+        d.line([(x, y), (x, y + tile)], fill=(200, 200, 200))
+    for i, kind in enumerate(kinds):
+        d.text((4, head + i * tile + tile // 2 - 6), kind, fill=(0, 0, 0))
+    im.save(out)
+
+
 def main():
     ap = face_args(10)
     ap.add_argument("--out", default="docs/repair.md")
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--sheet", default=None,
+                    help="PNG: the first face's --sheet-letters, each corruption (rows), the "
+                         "damaged input beside glyphvec's repair (filled, with its curves)")
+    ap.add_argument("--sheet-letters", default="AGKRS")
+    ap.add_argument("--passes", type=int, default=None, help="default: glyphvec repair's")
+    ap.add_argument("--gap-radius", type=float, default=None,
+                    help="trace.GAP_RADIUS_PX (px at 128²; 1000: never fill from the prior)")
+    ap.add_argument("--gap-grow", type=float, default=None, help="trace.GAP_GROW_PX")
     args = ap.parse_args()
-    from glyphvec.apps import repair_batch
+    from glyphvec import apps, trace
     from glyphvec.predict import Predictor
+    if args.gap_radius is not None:
+        trace.GAP_RADIUS_PX = args.gap_radius
+    if args.gap_grow is not None:
+        trace.GAP_GROW_PX = args.gap_grow
+    passes = apps.REPAIR_PASSES if args.passes is None else args.passes
     pred = Predictor(args.model, "cpu")
     rng = np.random.default_rng(args.seed)
     methods = ("glyphvec repair", "glyphvec network only", "potrace")
@@ -75,6 +116,7 @@ def main():
     tmp = Path(tempfile.mkdtemp())
     t0 = time.time()
     items = faces_from(args)
+    shown = []  # (kind, char, damaged raster, repaired curves) of the first face
     for n, (path, fi, loc) in enumerate(items):
         try:
             src = FontSource(path, fi, loc)
@@ -85,8 +127,11 @@ def main():
         for kind in KINDS:
             R = [s.raster if kind == "clean" else corrupt(s.raster, kind, rng) for s in S]
             tr, ch = [s.transform for s in S], [s.char for s in S]
-            rep = repair_batch(pred, R, tr, ch)
+            rep = apps.repair_batch(pred, R, tr, ch, passes=passes)
             net = pred.curves(R, ch, tr)
+            if not shown or shown[0][4] == n:
+                shown += [(kind, s.char, r, cs, n) for s, r, cs in zip(S, R, rep)
+                          if s.char in args.sheet_letters]
             for s, r, cs, cs0 in zip(S, R, rep, net):
                 err[("glyphvec repair", kind)].append(score(s.outline, cs.outline())["chamfer_px"])
                 err[("glyphvec network only", kind)].append(
@@ -110,6 +155,8 @@ def main():
             lines.append(f"| {m} ({stat}) | " + " | ".join(f"{x:.3f}" for x in v)
                          + f" | {max(v[1:]) / v[0]:.2f} |")
     Path(args.out).write_text("\n".join(lines) + "\n")
+    if args.sheet and shown:
+        sheet(shown, Path(args.sheet), f"{items[shown[0][4]][0].name}")
     print("\n".join(lines))
 
 

@@ -42,7 +42,7 @@ def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--font", default="/usr/share/fonts/truetype/dejavu/DejaVuSerif.ttf")
     ap.add_argument("--letters", default="ABCDEFGHIJKLMNOPQRST")
-    ap.add_argument("--passes", default="1,2,3")
+    ap.add_argument("--passes", default="1,3,5")
     ap.add_argument("--model", default=None)
     args = ap.parse_args()
     if not Path(args.font).exists():
