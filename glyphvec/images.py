@@ -25,6 +25,8 @@ MAX_PIXELS = 50_000_000
 IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg", ".gif", ".webp", ".bmp", ".tif", ".tiff")
 #: Ink level (0..1) that counts as ink when finding the bounding box.
 INK_THRESHOLD = 0.5
+#: Less contrast than this between the background and the darkest ink is no glyph.
+MIN_INK_CONTRAST = 0.1
 
 
 @dataclass
@@ -108,14 +110,53 @@ def ink_bounds(ink: np.ndarray, threshold: float = INK_THRESHOLD):
     return float(cols[0]), float(rows[0]), float(cols[-1] + 1), float(rows[-1] + 1)
 
 
+def ink_levels(ink: np.ndarray) -> tuple[float, float]:
+    """The background's ink level (the median of the border) and the ink's own (the
+    highest level held by a 2 × 2 block, so that a lone dark speck does not count)."""
+    border = np.concatenate([ink[0], ink[-1], ink[:, 0], ink[:, -1]])
+    if min(ink.shape) < 2:
+        return float(np.median(border)), float(ink.max())
+    block = np.minimum(np.minimum(ink[:-1, :-1], ink[1:, :-1]),
+                       np.minimum(ink[:-1, 1:], ink[1:, 1:]))
+    return float(np.median(border)), float(block.max())
+
+
+def normalise_ink(ink: np.ndarray, path=None) -> np.ndarray:
+    """Ink with the background at 0 and full ink at 1, as a black-on-white image has it.
+
+    A faint scan (pencil, a light grey print), ink on grey paper or a photo: its levels
+    are stretched so that the darkest ink is full, and the edge (the 0.5 contour) lies
+    half-way between paper and ink. A blurred image only has its background taken off:
+    there a stroke thinner than the blur is dimmed by the blur itself, which the
+    deconvolution of repair and vectorize undoes (``trace.blur_target``), so its level
+    is kept. An image at full contrast comes back as it is."""
+    lo, hi = ink_levels(ink)
+    if lo >= 0.5:  # the border is ink: a polarity forced against it (``--invert``); as is
+        return ink
+    if hi - lo < MIN_INK_CONTRAST:
+        raise ImageError(f"no ink found (the darkest ink is {100 * (hi - lo):.0f} % darker "
+                         f"than the background; at least {100 * MIN_INK_CONTRAST:.0f} % "
+                         f"is needed)", path)
+    if lo <= 0.02 and hi >= 0.98:
+        return ink
+    from .trace import BLURRED_EDGE_PX, edge_width
+    stretched = np.clip((ink - lo) / (hi - lo), 0.0, 1.0).astype(np.float32)
+    if edge_width(stretched) < BLURRED_EDGE_PX:
+        return stretched
+    return np.clip((ink - lo) / (1.0 - lo), 0.0, 1.0).astype(np.float32)
+
+
 def load_image(path, res: int = 128, invert: bool | None = None) -> ImageSample:
-    """Read an image and place its ink on the ``res``² canvas."""
+    """Read an image, bring its levels to black on white (:func:`normalise_ink`) and place
+    its ink on the ``res``² canvas."""
     from PIL import Image
     ink, inverted = read_ink(path, invert)
     h, w = ink.shape
     if ink.max() - ink.min() < 1e-3:
         raise ImageError("image is blank (a single colour, no glyph to find)", path)
-    bounds = ink_bounds(ink)
+    ink = normalise_ink(ink, path)
+    # a blurred hairline keeps its dimmed level: its box from half its peak
+    bounds = ink_bounds(ink, min(INK_THRESHOLD, 0.5 * ink_levels(ink)[1]))
     if bounds is None:
         raise ImageError("no ink found (nothing darker than half-way)", path)
     if bounds == (0.0, 0.0, float(w), float(h)) and ink.mean() > 0.95:

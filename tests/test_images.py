@@ -111,3 +111,45 @@ def test_animated_gif_uses_first_frame(tmp_path, box_font):
     p = tmp_path / "anim.gif"
     a.save(p, save_all=True, append_images=[b], duration=100, loop=0)
     assert load_image(p).ink.max() > 0.8
+
+
+@pytest.mark.parametrize("paper,ink_level", [(0.0, 0.3), (0.25, 0.9), (0.15, 0.45)])
+def test_faint_ink_and_grey_paper_are_brought_to_black_on_white(tmp_path, box_font, paper,
+                                                                 ink_level):
+    g, ink = glyph_image(box_font)
+    ref = sample_glyph(g).raster.astype(float) / 255
+    dark = paper + (ink_level - paper) * ink  # darkness: paper, and the glyph's ink
+    p = tmp_path / "faint.png"
+    Image.fromarray(np.uint8(np.rint((1 - dark) * 255))).save(p)
+    s = load_image(p)  # before: a peak under 0.5 was refused ("no ink found")
+    assert not s.inverted
+    assert np.abs(s.ink - ref).mean() < 0.02  # as the black-on-white image gives
+    assert s.full.max() > 0.97 and np.median(s.full[0]) < 0.03
+
+
+def test_a_blurred_hairline_is_kept_at_its_dimmed_level(tmp_path):
+    from PIL import ImageFilter
+    im = Image.new("L", (200, 200), 255)
+    im.paste(0, (99, 30, 101, 170))  # a 2 px stroke, blurred below half-way
+    im = im.filter(ImageFilter.GaussianBlur(3))
+    p = tmp_path / "hair.png"
+    im.save(p)
+    s = load_image(p)
+    peak = 1 - np.asarray(im, float).min() / 255
+    assert peak < 0.5 and abs(s.full.max() - peak) < 0.02  # not stretched: the blur's
+    x = s.transform.apply([[100.0, 100.0]])[0]  # its box, centred on the stroke
+    assert abs(x[0] - 0.5) < 0.02 and abs(x[1] - 0.5) < 0.02
+
+
+def test_too_little_contrast_is_no_glyph(tmp_path):
+    im = Image.new("L", (60, 60), 250)
+    im.paste(240, (20, 20, 40, 40))
+    p = tmp_path / "ghost.png"
+    im.save(p)
+    with pytest.raises(ImageError, match=r"ghost.png.*no ink found.*4 % darker"):
+        load_image(p)
+    speck = Image.new("L", (60, 60), 255)
+    speck.putpixel((30, 30), 0)  # one dark pixel is a speck, not ink
+    speck.save(p)
+    with pytest.raises(ImageError, match="no ink found"):
+        load_image(p)
