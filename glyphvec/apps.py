@@ -249,16 +249,18 @@ def _filled(seen: np.ndarray, cs: CurveSet) -> np.ndarray:
 
 
 def repair_image(pred, path: Path, out: Path, letter: str | None, force: bool = False,
-                 log=None, steps: int = REPAIR_STEPS, passes: int = REPAIR_PASSES) -> dict:
+                 log=None, steps: int = REPAIR_STEPS, passes: int = REPAIR_PASSES,
+                 stem: str | None = None) -> dict:
     """A damaged glyph image → curves from the learned prior, refined robustly so that
     noise and gaps are not traced (``steps=0``: the network alone).
 
     Writes ``OUT/<stem>.svg`` and ``OUT/<stem>.json`` in the image's pixel coordinates and
-    ``OUT/<stem>.compare.png`` (the input beside the repaired glyph)."""
+    ``OUT/<stem>.compare.png`` (the input beside the repaired glyph); ``stem`` defaults to
+    the image's own."""
     from .export import glyph_svg, write_json, write_svg
     path = Path(path)
-    names = [out / f"{path.stem}.svg", out / f"{path.stem}.json",
-             out / f"{path.stem}.compare.png"]
+    stem = stem or path.stem
+    names = [out / f"{stem}.svg", out / f"{stem}.json", out / f"{stem}.compare.png"]
     if not force and any(p.exists() for p in names):
         raise GlyphvecError(f"output {names[0]} exists (use --force to overwrite)", path)
     q = load_query(pred, str(path), letter, log=log)

@@ -751,10 +751,20 @@ def mix(style, structure, letter, model, grid, out, force):
                    "the image with that prediction put in where ink is missing.")
 @handle_errors
 def repair(images, out, letter, model, force, refine_steps, passes):
-    """Vectorise noisy, broken or partly missing glyph images from the learned prior."""
+    """Vectorise noisy, broken or partly missing glyph images from the learned prior.
+
+    For each IMAGE writes OUT/<stem>.svg, OUT/<stem>.json (image pixel coordinates) and
+    OUT/<stem>.compare.png; with one IMAGE, -o may name the SVG itself (fixed.svg: then
+    fixed.json and fixed.compare.png beside it)."""
     from .apps import repair_image
     from .errors import GlyphvecError
     from .predict import Predictor
+    stem = None
+    if out.suffix.lower() == ".svg" and not out.is_dir():
+        if len(images) != 1:
+            fail(f"{out}: -o names one SVG file, but {len(images)} images were given "
+                 f"(give a folder)")
+        out, stem = out.parent, out.stem
     check_out_dir(out)
     pred = Predictor(model)
     failures = 0
@@ -764,7 +774,8 @@ def repair(images, out, letter, model, force, refine_steps, passes):
     for p in images:
         try:
             repair_image(pred, p, out, letter, force, steps=refine_steps, passes=passes,
-                         log=lambda m: bar.write(m, file=sys.stderr))
+                         log=None if Ctx.quiet else lambda m: bar.write(m, file=sys.stderr),
+                         stem=stem)
         except (GlyphvecError, OSError, ValueError) as e:
             failures += 1
             bar.write(f"glyphvec: error: {e}", file=sys.stderr)

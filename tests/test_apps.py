@@ -376,3 +376,23 @@ def test_repair_command_defaults_are_the_library_defaults():
     from glyphvec.cli import repair
     d = {p.name: p.default for p in repair.params}
     assert d["passes"] == apps.REPAIR_PASSES and d["refine_steps"] == apps.REPAIR_STEPS
+
+
+def test_repair_of_one_image_may_name_its_svg(tiny_model, tmp_path):
+    img = Image.new("L", (120, 140), 255)
+    img.paste(0, (40, 20, 80, 120))
+    img.save(tmp_path / "broken.png")
+    img.save(tmp_path / "other.png")
+    r = run("repair", tmp_path / "broken.png", "-o", tmp_path / "out" / "fixed.svg",
+            "--letter", "D", "--model", tiny_model)
+    assert r.exit_code == 0, r.output
+    got = sorted(p.name for p in (tmp_path / "out").iterdir())
+    assert got == ["fixed.compare.png", "fixed.json", "fixed.svg"]
+    assert (tmp_path / "out" / "fixed.svg").read_text().lstrip().startswith("<")
+    r = run("repair", tmp_path / "broken.png", "-o", tmp_path / "out" / "fixed.svg",
+            "--letter", "D", "--model", tiny_model)
+    assert r.exit_code == 1 and "exists" in r.output  # not overwritten without --force
+    r = run("repair", tmp_path / "broken.png", tmp_path / "other.png", "-o",
+            tmp_path / "two.svg", "--letter", "D", "--model", tiny_model)
+    assert r.exit_code == 1 and "two.svg" in r.output and "2 images" in r.output
+    assert not (tmp_path / "two.svg").exists()
