@@ -111,14 +111,15 @@ def ink_bounds(ink: np.ndarray, threshold: float = INK_THRESHOLD):
 
 
 def ink_levels(ink: np.ndarray) -> tuple[float, float]:
-    """The background's ink level (the median of the border) and the ink's own (the
-    highest level held by a 2 × 2 block, so that a lone dark speck does not count)."""
+    """The background's ink level (the median of the border) and the ink's own: the
+    highest level that two touching pixels both reach (across, down or diagonally), so
+    that a lone dark speck does not count and a one-pixel hairline does."""
     border = np.concatenate([ink[0], ink[-1], ink[:, 0], ink[:, -1]])
     if min(ink.shape) < 2:
         return float(np.median(border)), float(ink.max())
-    block = np.minimum(np.minimum(ink[:-1, :-1], ink[1:, :-1]),
-                       np.minimum(ink[:-1, 1:], ink[1:, 1:]))
-    return float(np.median(border)), float(block.max())
+    pairs = (np.minimum(ink[:, :-1], ink[:, 1:]), np.minimum(ink[:-1], ink[1:]),
+             np.minimum(ink[:-1, :-1], ink[1:, 1:]), np.minimum(ink[:-1, 1:], ink[1:, :-1]))
+    return float(np.median(border)), max(float(q.max()) for q in pairs)
 
 
 def normalise_ink(ink: np.ndarray, path=None) -> np.ndarray:

@@ -153,3 +153,14 @@ def test_too_little_contrast_is_no_glyph(tmp_path):
     speck.save(p)
     with pytest.raises(ImageError, match="no ink found"):
         load_image(p)
+
+
+@pytest.mark.parametrize("diagonal", [False, True])
+def test_a_one_pixel_hairline_at_full_contrast_is_ink_as_it_is(tmp_path, diagonal):
+    im = Image.new("L", (64, 64), 255)
+    for y in range(10, 54):
+        im.putpixel((10 + y if diagonal else 20, y), 0)
+    p = tmp_path / "hair.png"
+    im.save(p)
+    s = load_image(p)
+    assert np.array_equal(s.full, 1 - np.asarray(im, np.float32) / 255)  # not stretched
