@@ -156,8 +156,9 @@ def load_image(path, res: int = 128, invert: bool | None = None) -> ImageSample:
     if ink.max() - ink.min() < 1e-3:
         raise ImageError("image is blank (a single colour, no glyph to find)", path)
     ink = normalise_ink(ink, path)
-    # a blurred hairline keeps its dimmed level: its box from half its peak
-    bounds = ink_bounds(ink, min(INK_THRESHOLD, 0.5 * ink_levels(ink)[1]))
+    bounds = ink_bounds(ink)
+    if bounds is None:  # a blurred hairline keeps its dimmed level: its box from half of it
+        bounds = ink_bounds(ink, 0.5 * ink_levels(ink)[1])
     if bounds is None:
         raise ImageError("no ink found (nothing darker than half-way)", path)
     if bounds == (0.0, 0.0, float(w), float(h)) and ink.mean() > 0.95:
