@@ -177,6 +177,9 @@ REPAIR_SPECK_PX2 = 6.0  # contours smaller than this (px² at 128²) are noise, 
 #: from a whole letter, and each refines against the image with that pass's prediction
 #: put in where ink is missing (:func:`~glyphvec.trace.fill_gaps`; docs/repair.md)
 REPAIR_PASSES = 5
+#: the passes before the last refine this share of the steps: they only make the next
+#: pass's picture and fill, and the bench measured no loss from it (docs/repair.md)
+REPAIR_MID_SHARE = 0.25
 
 
 def repair_curves(pred, raster, transform, ch, full=None, steps: int = REPAIR_STEPS,
@@ -225,9 +228,11 @@ def repair_batch(pred, rasters, transforms, chars, fulls=None, steps: int = REPA
             plain[k] = o
         return o
 
-    cfg = RefineConfig(steps=steps, robust_px=robust_px)
+    passes = max(passes, 1)
+    last = RefineConfig(steps=steps, robust_px=robust_px)
+    mid = RefineConfig(steps=max(1, round(steps * REPAIR_MID_SHARE)), robust_px=robust_px)
     todo = [k for k, e in enumerate(edges) if (e[0] >= e[1]).any()]  # else: the network's
-    for n in range(max(passes, 1) if todo else 0):
+    for n in range(passes if todo else 0):
         if n:  # the image with the last pass's curves filled in: a prior from a whole letter
             filled = [_filled(seen[k], curves[k]) for k in todo]
             for k, cs in zip(todo, pred.curves(filled, [chars[k] for k in todo],
@@ -235,6 +240,7 @@ def repair_batch(pred, rasters, transforms, chars, fulls=None, steps: int = REPA
                 curves[k] = cs
         targets = {k: target(k, curves[k]) for k in todo}
         ok = [k for k in todo if targets[k].contours]  # specks only: the network's
+        cfg = last if n == passes - 1 else mid
         for k, cs in zip(ok, refine([curves[k] for k in ok], [targets[k] for k in ok], cfg)):
             curves[k] = cs
     return curves

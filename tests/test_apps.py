@@ -396,3 +396,31 @@ def test_repair_of_one_image_may_name_its_svg(tiny_model, tmp_path):
             tmp_path / "two.svg", "--letter", "D", "--model", tiny_model)
     assert r.exit_code == 1 and "two.svg" in r.output and "2 images" in r.output
     assert not (tmp_path / "two.svg").exists()
+
+
+def test_the_passes_before_the_last_refine_a_share_of_the_steps(monkeypatch):
+    from glyphvec import apps
+    from glyphvec.curves import CurveSet, Topology
+    from glyphvec.frame import Transform
+    import glyphvec.refine as refine_mod
+    t = Transform(1 / 128, 1 / 128, 0, 0)
+    box = np.array([[40, 20], [80, 20], [80, 100], [40, 100]]) / 128
+    pts = np.stack([box, 0.5 * (box + np.roll(box, -1, 0))], 1)
+
+    class Prior:
+        def curves(self, rasters, chars, transforms):
+            return [CurveSet(pts, Topology((4,)), transform=t, character="D") for _ in rasters]
+    steps, real = [], refine_mod.refine
+
+    def spy(curves, outlines, cfg=None, templates=None):
+        steps.append(cfg.steps)
+        return real(curves, outlines, cfg, templates)
+    monkeypatch.setattr(refine_mod, "refine", spy)
+    img = np.zeros((128, 128), np.uint8)
+    img[20:100, 40:80] = 255
+    apps.repair_batch(Prior(), [img], [t], ["D"], steps=8, passes=3)
+    mid = max(1, round(8 * apps.REPAIR_MID_SHARE))
+    assert mid < 8 and steps == [mid, mid, 8]  # a share of 8, then all 8 for the result
+    steps.clear()
+    apps.repair_batch(Prior(), [img], [t], ["D"], steps=8, passes=1)
+    assert steps == [8]
