@@ -67,8 +67,7 @@ KINDS = ("clean", "erase", "noise", "blur", "cut")
 def sheet(shown, out: Path, name: str, tile: int = 128) -> None:
     """Rows: corruptions; per letter, the damaged raster and the repaired glyph."""
     from PIL import Image, ImageDraw
-    from glyphvec.preview import draw_curveset
-    from glyphvec.raster import rasterize
+    from glyphvec.preview import paste_input_and_curves
     kinds = list(dict.fromkeys(k for k, *_ in shown))
     chars = list(dict.fromkeys(c for _, c, *_ in shown))
     head, left = 18, 48
@@ -78,11 +77,7 @@ def sheet(shown, out: Path, name: str, tile: int = 128) -> None:
     for kind, ch, r, cs, _ in shown:
         y = head + kinds.index(kind) * tile
         x = left + 2 * tile * chars.index(ch)
-        im.paste(Image.fromarray(255 - np.asarray(r, np.uint8)).convert("RGB"), (x, y))
-        fill = rasterize(cs.outline(), tile)
-        im.paste(Image.fromarray(255 - (fill * 0.35).astype(np.uint8)).convert("RGB"),
-                 (x + tile, y))
-        draw_curveset(d, cs, tile, x + tile, y, points=False)
+        paste_input_and_curves(im, d, r, cs, x, y, tile, points=False)
         d.line([(x, y), (x, y + tile)], fill=(200, 200, 200))
     for i, kind in enumerate(kinds):
         d.text((4, head + i * tile + tile // 2 - 6), kind, fill=(0, 0, 0))

@@ -286,15 +286,10 @@ def repair_image(pred, path: Path, out: Path, letter: str | None, force: bool = 
 def _compare(raster, cs: CurveSet, out: Path, tile: int = 256) -> None:
     from PIL import Image, ImageDraw
     from .io import atomic_path
-    from .preview import draw_curveset
-    from .raster import rasterize
+    from .preview import paste_input_and_curves
     im = Image.new("RGB", (2 * tile, tile + 18), "white")
-    im.paste(Image.fromarray(255 - np.asarray(raster, np.uint8)).resize((tile, tile))
-             .convert("RGB"), (0, 0))
-    fill = rasterize(cs.outline(), tile)
-    im.paste(Image.fromarray(255 - (fill * 0.35).astype(np.uint8)).convert("RGB"), (tile, 0))
     d = ImageDraw.Draw(im)
-    draw_curveset(d, cs, tile, tile, 0)
+    paste_input_and_curves(im, d, raster, cs, 0, 0, tile)
     d.text((4, tile + 3), "input", fill=(0, 0, 0))
     d.text((tile + 4, tile + 3), f"repaired {cs.character}", fill=(0, 0, 0))
     with atomic_path(out, ".png") as tmp:

@@ -31,6 +31,19 @@ def draw_curveset(draw, curves, size: int, x0: int = 0, y0: int = 0, points: boo
                            outline=_colour(i, n))
 
 
+def paste_input_and_curves(img, draw, raster, cs, x0: int, y0: int, tile: int,
+                           points: bool = True) -> None:
+    """An input raster (ink, uint8) at (x0, y0) and, beside it, ``cs`` filled light grey
+    with its curves drawn over: repair's before/after pair."""
+    from PIL import Image
+    img.paste(Image.fromarray(255 - np.asarray(raster, np.uint8)).resize((tile, tile))
+              .convert("RGB"), (x0, y0))
+    fill = rasterize(cs.outline(), tile)
+    img.paste(Image.fromarray(255 - (fill * 0.35).astype(np.uint8)).convert("RGB"),
+              (x0 + tile, y0))
+    draw_curveset(draw, cs, tile, x0 + tile, y0, points=points)
+
+
 def tile_sheet(tiles, out, tile: int = 192, cols: int = 8, labels=None, rasters=None):
     """Contact sheet: one tile per CurveSet, optional grey raster under each."""
     from PIL import Image, ImageDraw

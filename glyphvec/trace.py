@@ -93,20 +93,6 @@ def deblur(ink: np.ndarray, sigmas, iters: int = DEBLUR_ITERS) -> np.ndarray:
     return u.clamp(0, 1).numpy().astype(np.float64)
 
 
-def _render_px(outline: Outline, h: int, w: int) -> np.ndarray:
-    """Coverage in [0, 1] of a polygonal outline (as :func:`~glyphvec.trace.iso_outline`
-    gives) in image pixels (y down) on an h × w grid."""
-    from fontTools.pens.freetypePen import FreeTypePen
-    pen = FreeTypePen(None)
-    for c in outline.contours:  # polylines: the segments' start points are the vertices
-        pen.moveTo((float(c[0, 0, 0]), h - float(c[0, 0, 1])))
-        for x, y in c[1:, 0]:
-            pen.lineTo((float(x), h - float(y)))
-        pen.closePath()
-    buf, _ = pen.buffer(width=w, height=h)
-    return np.frombuffer(buf, dtype=np.uint8).reshape(h, w).astype(np.float64) / 255
-
-
 def blur_target(ink: np.ndarray) -> tuple[np.ndarray, float]:
     """The image and the grey level whose contour is the glyph's edge in ``ink`` (in [0, 1]):
     ``(ink, 0.5)`` for a sharp image; for a blurred one (:func:`edge_width`) the
@@ -125,7 +111,8 @@ def blur_target(ink: np.ndarray) -> tuple[np.ndarray, float]:
     import torch
     from .augment import gaussian
     h, w = ink.shape
-    px = Transform(1.0, 1.0, 0.0, 0.0)  # contours in image pixels, as _render_px takes them
+    from .raster import coverage_on
+    px = Transform(1.0, 1.0, 0.0, 0.0)  # contours in image pixels: rendered as they are
     sigmas = [s0 * f for f in DEBLUR_SIGMA_SCALES]
     target = torch.tensor(ink, dtype=torch.float32)
     best = (float("inf"), ink, 0.5)
@@ -135,7 +122,7 @@ def blur_target(ink: np.ndarray) -> tuple[np.ndarray, float]:
             o = iso_outline(u, px, level)
             if o.contours:
                 levels.append(level)
-                renders.append(_render_px(o, h, w))
+                renders.append(coverage_on(o, px, h, w))
         if not levels:
             continue
         model = gaussian(torch.tensor(np.stack(renders), dtype=torch.float32),
