@@ -151,7 +151,7 @@ def rasterize(fonts, out, letters, res, field, font_number, location, force):
 # -- templates ---------------------------------------------------------------------------
 @main.group()
 def templates():
-    """Make, list and draw curve templates (templates/*.json)."""
+    """Make, list and draw curve templates (glyphvec/data/templates/*.json)."""
 
 
 @templates.command("fit")
@@ -164,7 +164,7 @@ def templates():
                    "loops by letter as in DESIGN.md §2).")
 @click.option("--font-number", default=0, show_default=True)
 @click.option("-o", "--output", "out", default=None, type=click.Path(path_type=Path),
-              help="Folder to write into (default: the templates/ folder in use).")
+              help="Folder to write into (default: glyphvec/data/templates/ of the package in use).")
 @handle_errors
 def templates_fit(font, letters, topology, font_number, out):
     """Fit templates to a reference glyph's outline."""
@@ -289,6 +289,21 @@ def _resumed_settings(out: Path, config_cls, given: dict, renames: dict, what: s
     return saved, kept
 
 
+def _resumed_init(saved: dict, default: Path) -> str:
+    """The --init model of a classifier run resumed without --init: the shipped default
+    model when the run started from a file with its SHA-256, else an error that asks for
+    --init (the run records the file's name and hash, not where it lay)."""
+    from .errors import GlyphvecError
+    from .train import _sha256
+    name, digest = saved.get("init"), saved.get("init_sha256")
+    if digest is not None and default.is_file() and _sha256(default) == digest:
+        return str(default)
+    if name and Path(name).is_absolute() and Path(name).is_file():
+        return name  # a run recorded before config.json dropped machine paths
+    raise GlyphvecError(f"the run started from the --init model {Path(str(name)).name} "
+                        "(not the default model); pass --init with where that file is now")
+
+
 @main.command()
 @click.option("--data", required=True, type=click.Path(path_type=Path))
 @click.option("--out", required=True, type=click.Path(path_type=Path))
@@ -391,13 +406,14 @@ def train_classifier(data, out, init, arch, steps, batch, lr, no_augment, ckpt_e
                  ckpt_every=ckpt_every, val_every=val_every, seed=seed, threads=threads,
                  time_limit_min=time_limit)
     cfg = ClassifierTrainConfig(str(data), str(out), str(init or DEFAULT_MODEL), **given)
-    given["init"] = cfg.init  # --resume --init NEW: the run's predictor file has moved
     if resume and (out / "config.json").exists():
         # the run's own settings, except what this command line says explicitly
-        _, kept = _resumed_settings(out, ClassifierTrainConfig, given,
-                                    {"time_limit": "time_limit_min", "no_augment": "augment"},
-                                    "classifier run")
-        kept.setdefault("init", cfg.init)
+        saved, kept = _resumed_settings(out, ClassifierTrainConfig, given,
+                                        {"time_limit": "time_limit_min",
+                                         "no_augment": "augment"}, "classifier run")
+        if init is None:  # the run records its --init by name and hash, not by path
+            cfg.init = _resumed_init(saved, Path(DEFAULT_MODEL))
+        kept["init"] = cfg.init
         cfg = ClassifierTrainConfig(str(data), str(out), **kept)
     r = run(cfg, resume=resume, progress=not Ctx.quiet)
     acc = r.get("last_val_accuracy")

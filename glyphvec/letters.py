@@ -49,7 +49,16 @@ class ClassifierTrainConfig:
     time_limit_min: float = 0.0
 
     def to_dict(self) -> dict:
-        return asdict(self)
+        """As a run records it (config.json): no machine paths.  The dataset by its folder's
+        name, the --init model by its file name and SHA-256 (a resume finds it again from
+        that, or is given --init); the run folder is where the file lies."""
+        from .train import _sha256
+        d = asdict(self)
+        d["data"] = Path(self.data).name
+        del d["out"]
+        d["init"] = Path(self.init).name
+        d["init_sha256"] = _sha256(Path(self.init)) if Path(self.init).is_file() else None
+        return d
 
 
 def lr_at(cfg: ClassifierTrainConfig, step: int) -> float:

@@ -253,5 +253,5 @@ def load_weights(path, device="cpu") -> GlyphNet:
         raise GlyphvecError(f"model was trained with placement {cfg.placement}, this "
                             f"glyphvec uses {PLACEMENT}", path)
     model = GlyphNet(cfg)
-    model.load_state_dict(state)  # the file's templates (buffers) win over templates/
+    model.load_state_dict(state)  # the file's templates (buffers) win over glyphvec/data/templates/
     return model.to(device).eval()

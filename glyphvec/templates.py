@@ -1,6 +1,6 @@
 """Templates: per-character curve topology and initial placement (paper §5.1).
 
-One JSON file per template in ``templates/`` (schema in ``docs/templates.md``).  Templates
+One JSON file per template in ``glyphvec/data/templates/`` (schema in ``docs/templates.md``).  Templates
 are made by ``fit_template`` from a clean reference glyph, not typed in: the glyph's
 contours become loops (largest first, then top to bottom), each split into its number of
 curves at equal arc length, starting from its top-left-most point, with each curve's
@@ -70,13 +70,10 @@ def default_topology(char: str) -> tuple[int, ...]:
 
 
 def template_dir() -> Path:
-    """``templates/`` of a checkout, or the copy installed as ``glyphvec.templates``."""
-    here = Path(__file__).resolve().parent
-    repo = here.parent / "templates"
-    if repo.is_dir():
-        return repo
+    """The package's ``data/templates/`` folder (the checkout's own in an editable install,
+    the installed copy otherwise): data, not a module, so no import can shadow it."""
     from importlib import resources
-    return Path(str(resources.files("glyphvec.templates")))
+    return Path(str(resources.files("glyphvec").joinpath("data", "templates")))
 
 
 def template_file_name(name: str) -> str:

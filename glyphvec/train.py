@@ -62,7 +62,12 @@ class TrainConfig:
     model: ModelConfig = field(default_factory=ModelConfig)
 
     def to_dict(self) -> dict:
+        """The settings as a run records them (config.json, the weights' metadata): no
+        machine paths.  The dataset is named by its folder; the run folder is where the file
+        lies (a resume takes both from its command line)."""
         d = asdict(self)
+        d["data"] = Path(self.data).name
+        del d["out"]
         d["model"] = json.loads(self.model.to_json())
         return d
 

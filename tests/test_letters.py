@@ -1,5 +1,6 @@
 """The letter classifier trained on its own (glyphvec train-classifier) and model combine."""
 import json
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -60,8 +61,9 @@ def test_resume_is_exact(cls_run, tiny_data, tiny_model, tmp_path, monkeypatch):
     finally:
         signal.signal(signal.SIGINT, before)
     monkeypatch.setattr(L, "augment", real)
+    # the run records its --init by name and hash, not path: a non-default one is given again
     r = run("-q", "train-classifier", "--data", tiny_data, "--out", out, "--resume",
-            "--steps", 6)
+            "--steps", 6, "--init", tiny_model)
     assert r.exit_code == 0, r.output
     assert json.loads((out / "config.json").read_text())["steps"] == 6
     a, b = _state(cls_run / "model.safetensors"), _state(out / "model.safetensors")
@@ -146,7 +148,8 @@ def test_resume_after_the_init_model_moved(tiny_data, tiny_model, tmp_path):
     r = run("-q", "train-classifier", "--data", tiny_data, "--out", out, "--resume",
             "--steps", 6, "--init", moved)
     assert r.exit_code == 0, r.output
-    assert json.loads((out / "config.json").read_text())["init"] == str(moved)
+    cfg = json.loads((out / "config.json").read_text())
+    assert cfg["init"] == "moved.safetensors" and len(cfg["init_sha256"]) == 64
     assert json.loads((out / "config.json").read_text())["batch"] == 8  # the run's own
 
 
@@ -157,10 +160,25 @@ def test_resume_of_a_copied_run_folder_trains_where_it_is(tiny_data, tiny_model,
     shutil.copytree(first, copy)
     before = {p.name: p.read_bytes() for p in first.iterdir()}
     r = run("-q", "train-classifier", "--data", tiny_data, "--out", copy, "--resume",
-            "--steps", 6)
+            "--steps", 6, "--init", tiny_model)
     assert r.exit_code == 0, r.output
     assert {p.name: p.read_bytes() for p in first.iterdir()} == before  # untouched
-    assert json.loads((copy / "config.json").read_text())["out"] == str(copy)
+    cfg = (copy / "config.json").read_text()
+    assert "out" not in json.loads(cfg)
+    assert str(tmp_path) not in cfg and '"/' not in cfg  # no machine paths
     assert json.loads((copy / "config.json").read_text())["steps"] == 6
     last = (copy / "log.csv").read_text().strip().splitlines()[-1]
     assert last.split(",")[0] == "6"
+
+
+def test_resume_without_init_finds_the_default_model_by_its_hash(tiny_model, tmp_path):
+    import hashlib
+    from glyphvec.cli import _resumed_init
+    from glyphvec.errors import GlyphvecError
+    digest = hashlib.sha256(Path(tiny_model).read_bytes()).hexdigest()
+    # the run started from a file with the default model's hash: the default is taken
+    assert _resumed_init({"init": "default.safetensors", "init_sha256": digest},
+                         Path(tiny_model)) == str(tiny_model)
+    # any other file: asked for, by name
+    with pytest.raises(GlyphvecError, match="mine.safetensors.*--init"):
+        _resumed_init({"init": "mine.safetensors", "init_sha256": "0" * 64}, Path(tiny_model))

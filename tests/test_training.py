@@ -4,6 +4,7 @@ import json
 import os
 import subprocess
 import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -289,8 +290,12 @@ def test_resume_keeps_the_runs_settings_unless_given(tiny_data, tmp_path):
     # resume without --lr: the run's 0.002 stays; with --steps: more steps
     r = run("-q", "train", "--data", tiny_data, "--out", out, "--steps", 4, "--resume")
     assert r.exit_code == 0, r.output
-    cfg = json.loads((out / "config.json").read_text())
+    text = (out / "config.json").read_text()
+    cfg = json.loads(text)
     assert cfg["lr"] == 0.002 and cfg["steps"] == 4 and cfg["batch"] == 4
+    # the run records no machine paths: the dataset by its folder's name, no run folder
+    assert cfg["data"] == Path(tiny_data).name and "out" not in cfg
+    assert str(tmp_path) not in text and '"/' not in text
     r = run("-q", "train", "--data", tiny_data, "--out", out, "--steps", 5, "--lr", "0.0005",
             "--no-alignment", "--resume")
     assert r.exit_code == 0
