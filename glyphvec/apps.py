@@ -278,7 +278,7 @@ def repair_image(pred, path: Path, out: Path, letter: str | None, force: bool = 
     d["pixels"] = d.pop("source")
     write_json(names[1], {"format": "glyphvec-curves/1", "image": str(path),
                           "size": list(img.size), "inverted": img.inverted,
-                          "recognised": q.recognised, "model": str(pred.path), "glyphs": [d]})
+                          "recognised": q.recognised, **pred.identity(), "glyphs": [d]})
     _compare(img.raster, cs, names[2])
     return {"letter": q.char, "recognised": q.recognised}
 

@@ -41,6 +41,14 @@ class Predictor:
         self.topologies = {ch: Topology(loop_sizes_from_next(nxt[i], mask[i]))
                            for i, ch in enumerate(self.alphabet)}
 
+    def identity(self) -> dict:
+        """How an output names the model that made it: the file's name and SHA-256 (not
+        where it lies on this machine)."""
+        if not hasattr(self, "_sha256"):
+            import hashlib
+            self._sha256 = hashlib.sha256(self.path.read_bytes()).hexdigest()
+        return {"model": self.path.name, "model_sha256": self._sha256}
+
     def has(self, ch: str) -> bool:
         return ch in self.alphabet
 

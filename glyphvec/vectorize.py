@@ -92,7 +92,7 @@ def vectorize_font(pred, path: Path, out: Path, letters: str, force: bool,
         for (ch, outline, adv) in glyphs:
             write_svg(folder / "svg" / f"{char_file(ch)}.svg", glyph_svg(outline, info, adv))
     doc = {"format": "glyphvec-curves/1", "font": str(path), "family": info.family,
-           "style": info.style, "units_per_em": info.units_per_em, "model": str(pred.path),
+           "style": info.style, "units_per_em": info.units_per_em, **pred.identity(),
            "glyphs": [dict(cs.to_json(), advance=s.advance) for s, cs in zip(samples, curves)]}
     if "json" in formats:
         write_json(folder / "curves.json", doc)
@@ -139,7 +139,7 @@ def vectorize_image(pred, path: Path, out: Path, letter: str | None, force: bool
     if "json" in formats:
         write_json(json_path, {"format": "glyphvec-curves/1", "image": str(path),
                                "size": list(s.size), "inverted": s.inverted,
-                               "recognised": confidence, "model": str(pred.path),
+                               "recognised": confidence, **pred.identity(),
                                "glyphs": [d]})
     r = {"glyphs": 1, "failed": []}
     if confidence is not None:

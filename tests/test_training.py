@@ -187,6 +187,9 @@ def test_vectorize_font_and_image(tiny_model, quad_font, tmp_path):
     doc = json.loads((out / "Quad-Regular" / "curves.json").read_text())
     assert [g["character"] for g in doc["glyphs"]] == ["D", "O"]
     assert doc["glyphs"][0]["loop_sizes"] == [15, 4]
+    import hashlib  # the model by name and hash, not by where it lies
+    assert doc["model"] == Path(tiny_model).name
+    assert doc["model_sha256"] == hashlib.sha256(Path(tiny_model).read_bytes()).hexdigest()
     assert (out / "Quad-Regular" / "svg" / "D.svg").exists()
     assert (out / "Quad-Regular" / "preview.png").exists()
     # again without --force: refused, exit 1
