@@ -27,10 +27,10 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
-from glyphvec.fonts import FontSource  # noqa: E402
-from glyphvec.metrics import score  # noqa: E402
-from glyphvec.outline import QuadSegmentPen  # noqa: E402
-from glyphvec.sample import sample_glyph  # noqa: E402
+from glyphvec.inputs.fonts import FontSource  # noqa: E402
+from glyphvec.geometry.metrics import score  # noqa: E402
+from glyphvec.geometry.outline import QuadSegmentPen  # noqa: E402
+from glyphvec.inputs.canvas import sample_glyph  # noqa: E402
 
 
 def potrace_outline(ink: np.ndarray, upsample: int, tmp: Path):
@@ -103,8 +103,8 @@ def main():
     args = ap.parse_args()
     if not shutil.which("potrace"):
         sys.exit("bench/accuracy.py: potrace is not installed (apt-get install potrace)")
-    from glyphvec.predict import Predictor
-    from glyphvec.vectorize import refined
+    from glyphvec.apps.predict import Predictor
+    from glyphvec.apps.vectorize import refined
     pred = Predictor(args.model, "cpu")
     tols = [float(t) for t in args.tolerances.split(",") if t]
     methods = ["network", "refined"] + [f"adaptive {t:g} px" for t in tols] + [

@@ -31,9 +31,9 @@ def main():
     from selenium.webdriver.chrome.service import Service
     from selenium.webdriver.common.action_chains import ActionChains
     from selenium.webdriver.common.by import By
-    from glyphvec.explore import serve
-    from glyphvec.library import Library, build_index
-    from glyphvec.predict import Predictor
+    from glyphvec.apps.explore import serve
+    from glyphvec.apps.library import Library, build_index
+    from glyphvec.apps.predict import Predictor
     faces = json.loads((Path(args.data) / "faces.json").read_text())["faces"]
     val = sorted({f["file"] for f in faces if f["split"] == "val"
                   and not f["file"].endswith((".ttc", ".otc"))})

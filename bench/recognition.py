@@ -29,8 +29,8 @@ def main():
     ap.add_argument("--model", default=None)
     ap.add_argument("--batch", type=int, default=256)
     args = ap.parse_args()
-    from glyphvec.dataset import GlyphData
-    from glyphvec.predict import Predictor
+    from glyphvec.model.dataset import GlyphData
+    from glyphvec.apps.predict import Predictor
     data = GlyphData(Path(args.data), args.split)
     pred = Predictor(args.model, "cpu")
     truth, guess, cls, face = [], [], [], []

@@ -26,9 +26,9 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from accuracy import face_args, faces_from, potrace_outline  # noqa: E402
-from glyphvec.fonts import FontSource  # noqa: E402
-from glyphvec.metrics import score  # noqa: E402
-from glyphvec.sample import sample_glyph  # noqa: E402
+from glyphvec.inputs.fonts import FontSource  # noqa: E402
+from glyphvec.geometry.metrics import score  # noqa: E402
+from glyphvec.inputs.canvas import sample_glyph  # noqa: E402
 
 
 def corrupt(raster: np.ndarray, kind: str, rng) -> np.ndarray:
@@ -67,7 +67,7 @@ KINDS = ("clean", "erase", "noise", "blur", "cut")
 def sheet(shown, out: Path, name: str, tile: int = 128) -> None:
     """Rows: corruptions; per letter, the damaged raster and the repaired glyph."""
     from PIL import Image, ImageDraw
-    from glyphvec.preview import paste_input_and_curves
+    from glyphvec.output.preview import paste_input_and_curves
     kinds = list(dict.fromkeys(k for k, *_ in shown))
     chars = list(dict.fromkeys(c for _, c, *_ in shown))
     head, left = 18, 48
@@ -97,8 +97,9 @@ def main():
                     help="trace.GAP_RADIUS_PX (px at 128²; 1000: never fill from the prior)")
     ap.add_argument("--gap-grow", type=float, default=None, help="trace.GAP_GROW_PX")
     args = ap.parse_args()
-    from glyphvec import apps, trace
-    from glyphvec.predict import Predictor
+    from glyphvec.apps import query as apps
+    from glyphvec.geometry import trace
+    from glyphvec.apps.predict import Predictor
     if args.gap_radius is not None:
         trace.GAP_RADIUS_PX = args.gap_radius
     if args.gap_grow is not None:

@@ -47,8 +47,8 @@ def main():
     args = ap.parse_args()
     if not Path(args.font).exists():
         sys.exit(f"bench/repair_speed.py: {args.font}: no such font (--font)")
-    from glyphvec.apps import repair_image
-    from glyphvec.predict import Predictor
+    from glyphvec.apps.query import repair_image
+    from glyphvec.apps.predict import Predictor
     pred = Predictor(args.model, "cpu")
     tmp = Path(tempfile.mkdtemp())
     paths = make_images(args.font, args.letters, tmp)

@@ -20,7 +20,7 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
-from glyphvec.fonts import find_fonts  # noqa: E402
+from glyphvec.inputs.fonts import find_fonts  # noqa: E402
 
 
 def tree_rss(pid: int) -> int:

@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
-from glyphvec.library import Library  # noqa: E402
+from glyphvec.apps.library import Library  # noqa: E402
 
 
 def main():

@@ -26,7 +26,7 @@ def index(fonts_dir, tiny_model, tmp_path_factory):
 
 
 def test_index_format_add_and_damage(index, fonts_dir, tiny_model, tmp_path, variable_font):
-    from glyphvec.library import Library
+    from glyphvec.apps.library import Library
     lib = Library.load(index)
     # box: A B C; quad: D O; cff: A O  (the tiny model knows A B C D O)
     chars = sorted(chr(c) for c in lib.letter)
@@ -59,7 +59,7 @@ def test_index_format_add_and_damage(index, fonts_dir, tiny_model, tmp_path, var
 
 
 def test_index_resumes_after_an_interruption(fonts_dir, tiny_model, tmp_path):
-    from glyphvec.library import Library, build_index
+    from glyphvec.apps.library import Library, build_index
     out = tmp_path / "r.gvidx"
     calls = []
 
@@ -120,7 +120,7 @@ def test_image_query_is_recognised_unless_a_letter_is_given(index, tiny_model, t
 
 def test_interpolate_writes_frames_and_refuses_other_topologies(index, fonts_dir, tiny_model,
                                                                 tmp_path):
-    from glyphvec.apps import interpolate_points
+    from glyphvec.apps.query import interpolate_points
     a, b = np.zeros((3, 2, 2)), np.ones((3, 2, 2))
     path = interpolate_points(a, b, 5)
     assert len(path) == 5 and np.allclose(path[0], a) and np.allclose(path[-1], b)
@@ -141,9 +141,9 @@ def test_interpolate_writes_frames_and_refuses_other_topologies(index, fonts_dir
 
 
 def test_warp_is_identity_without_displacement_and_follows_a_shift():
-    from glyphvec.apps import warp_outline
-    from glyphvec.curves import Topology
-    from glyphvec.outline import Outline
+    from glyphvec.apps.query import warp_outline
+    from glyphvec.geometry.curves import Topology
+    from glyphvec.geometry.outline import Outline
     rng = np.random.default_rng(0)
     o = Outline([rng.random((6, 3, 2))])
     pts = rng.random((4, 2, 2))
@@ -190,9 +190,9 @@ def test_repair_writes_pixel_coordinates_and_a_comparison(tiny_model, tmp_path):
 
 
 def test_isolated_noise_pixels_do_not_reach_the_repair_prior(tiny_model):
-    from glyphvec.apps import despeckle, repair_batch
-    from glyphvec.frame import Transform
-    from glyphvec.predict import Predictor
+    from glyphvec.apps.query import despeckle, repair_batch
+    from glyphvec.geometry.frame import Transform
+    from glyphvec.apps.predict import Predictor
     clean = np.zeros((128, 128), np.uint8)
     clean[20:108, 30:60] = 255  # a stem and a bowl-ish block, strokes far wider than 1 px
     clean[20:50, 60:100] = 255
@@ -230,10 +230,10 @@ def _thin_bar(width_px: float, blur: float = 0.0) -> np.ndarray:
 
 def test_each_repair_pass_shows_the_network_the_image_with_the_last_curves_filled_in(
         tiny_model):
-    from glyphvec.apps import despeckle, repair_batch
-    from glyphvec.frame import Transform
-    from glyphvec.predict import Predictor
-    from glyphvec.raster import rasterize
+    from glyphvec.apps.query import despeckle, repair_batch
+    from glyphvec.geometry.frame import Transform
+    from glyphvec.apps.predict import Predictor
+    from glyphvec.geometry.raster import rasterize
     img = np.zeros((128, 128), np.uint8)
     img[20:108, 40:70] = 255
     img[60:70, 40:70] = 0  # a cut through the stem
@@ -249,7 +249,7 @@ def test_each_repair_pass_shows_the_network_the_image_with_the_last_curves_fille
     one = repair_batch(pred, [img], [t], ["D"], steps=5, passes=1)[0]
     assert len(seen) == 1
     seen.clear()
-    import glyphvec.refine as refine_mod
+    import glyphvec.apps.refine as refine_mod
     real_refine = refine_mod.refine
 
     def keep(curves, *a, **k):
@@ -272,8 +272,8 @@ def test_each_repair_pass_shows_the_network_the_image_with_the_last_curves_fille
 
 
 def test_a_blurred_stroke_keeps_its_width_in_the_repair_target():
-    from glyphvec.frame import Transform
-    from glyphvec.trace import blur_target, edge_width, iso_outline
+    from glyphvec.geometry.frame import Transform
+    from glyphvec.geometry.trace import blur_target, edge_width, iso_outline
 
     def width(ink):
         edge, level = blur_target(ink)
@@ -294,7 +294,7 @@ def test_a_blurred_stroke_keeps_its_width_in_the_repair_target():
 
 
 def test_blur_sigma_and_deblur_undo_a_gaussian_blur():
-    from glyphvec.trace import blur_sigma, deblur
+    from glyphvec.geometry.trace import blur_sigma, deblur
     for sigma in (1.5, 2, 3):
         ink = _thin_bar(20, blur=sigma)
         assert abs(blur_sigma(ink) - sigma) < 0.3 * sigma, sigma
@@ -317,7 +317,7 @@ def _bar_ink(x0, x1, y0, y1, size=128):
 
 
 def test_fill_gaps_puts_the_prior_in_where_a_stroke_is_cut_and_nowhere_else():
-    from glyphvec.trace import fill_gaps
+    from glyphvec.geometry.trace import fill_gaps
     bar = _bar_ink(50, 62, 20, 108)  # a 12 px stem
     cut = bar.copy()
     cut[60:66] = 0  # a 6 px band across it
@@ -342,12 +342,12 @@ def test_fill_gaps_puts_the_prior_in_where_a_stroke_is_cut_and_nowhere_else():
 
 
 def test_repair_keeps_the_prior_across_a_cut_instead_of_pinching_to_its_rims():
-    from glyphvec.apps import repair_batch
-    from glyphvec.curves import CurveSet, Topology
-    from glyphvec.frame import Transform
-    from glyphvec.metrics import score
-    from glyphvec.outline import Outline
-    from glyphvec.raster import coverage
+    from glyphvec.apps.query import repair_batch
+    from glyphvec.geometry.curves import CurveSet, Topology
+    from glyphvec.geometry.frame import Transform
+    from glyphvec.geometry.metrics import score
+    from glyphvec.geometry.outline import Outline
+    from glyphvec.geometry.raster import coverage
     x0, x1, y0, y1 = 50, 66, 20, 108  # a 16 px stem, its sides in curves of 4 px or so
     down, up = np.linspace(y0, y1, 23), np.linspace(y1, y0, 23)
     ring = np.concatenate([[[x, y0] for x in np.linspace(x0, x1, 5)[:-1]],
@@ -372,7 +372,7 @@ def test_repair_keeps_the_prior_across_a_cut_instead_of_pinching_to_its_rims():
 
 
 def test_repair_command_defaults_are_the_library_defaults():
-    from glyphvec import apps
+    from glyphvec.apps import query as apps
     from glyphvec.cli import repair
     d = {p.name: p.default for p in repair.params}
     assert d["passes"] == apps.REPAIR_PASSES and d["refine_steps"] == apps.REPAIR_STEPS
@@ -399,10 +399,10 @@ def test_repair_of_one_image_may_name_its_svg(tiny_model, tmp_path):
 
 
 def test_the_passes_before_the_last_refine_a_share_of_the_steps(monkeypatch):
-    from glyphvec import apps
-    from glyphvec.curves import CurveSet, Topology
-    from glyphvec.frame import Transform
-    import glyphvec.refine as refine_mod
+    from glyphvec.apps import query as apps
+    from glyphvec.geometry.curves import CurveSet, Topology
+    from glyphvec.geometry.frame import Transform
+    import glyphvec.apps.refine as refine_mod
     t = Transform(1 / 128, 1 / 128, 0, 0)
     box = np.array([[40, 20], [80, 20], [80, 100], [40, 100]]) / 128
     pts = np.stack([box, 0.5 * (box + np.roll(box, -1, 0))], 1)

@@ -1,7 +1,7 @@
 """Input damage for training the predictor (glyphvec/augment.py)."""
 import torch
 
-from glyphvec import augment
+from glyphvec.model import augment
 
 
 def _letters(B=6, side=64):

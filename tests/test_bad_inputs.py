@@ -142,7 +142,7 @@ def test_bad_images_in_every_image_command(case, bad_images, tiny_model, tmp_pat
 
 
 def test_sixteen_bit_png_is_read(tiny_model, tmp_path):
-    from glyphvec.images import read_ink
+    from glyphvec.inputs.images import read_ink
     p = _png16(tmp_path / "grey16.png")
     ink, _ = read_ink(p)
     assert ink.shape == (40, 40) and ink.dtype == np.float32
@@ -183,7 +183,7 @@ def test_directory_without_fonts_and_bad_output_paths(tmp_path, box_font, tiny_m
 
 
 def test_output_names_are_safe():
-    from glyphvec.vectorize import safe_stem
+    from glyphvec.apps.vectorize import safe_stem
     assert safe_stem("CON") == "_CON" and safe_stem("nul.regular") == "_nul.regular"
     assert safe_stem("COM1") == "_COM1" and safe_stem("Console") == "Console"
     assert safe_stem("..") == "font" and safe_stem(".hidden") == "hidden"

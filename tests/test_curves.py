@@ -1,9 +1,9 @@
 import numpy as np
 from fontTools.pens.recordingPen import RecordingPen
 
-from glyphvec.curves import CurveSet, Topology, segments_from_points
-from glyphvec.frame import Transform, frame_for_bounds
-from glyphvec.templates import letter_templates
+from glyphvec.geometry.curves import CurveSet, Topology, segments_from_points
+from glyphvec.geometry.frame import Transform, frame_for_bounds
+from glyphvec.model.templates import letter_templates
 
 
 def test_topology_next_and_padding():
@@ -46,8 +46,8 @@ def test_json_has_canvas_and_source_points():
 
 
 def test_split_keeps_the_geometry_and_the_origin():
-    from glyphvec.curves import CurveSet, Topology
-    from glyphvec.metrics import chamfer_px
+    from glyphvec.geometry.curves import CurveSet, Topology
+    from glyphvec.geometry.metrics import chamfer_px
     rng = np.random.default_rng(0)
     cs = CurveSet(rng.random((7, 2, 2)), Topology((4, 3)))
     two = cs.split({1: 0.3, 4: 0.5, 6: 0.7})

@@ -11,9 +11,9 @@ import pytest
 
 @pytest.fixture(scope="module")
 def server(small_index, tiny_model):
-    from glyphvec.explore import serve
-    from glyphvec.library import Library
-    from glyphvec.predict import Predictor
+    from glyphvec.apps.explore import serve
+    from glyphvec.apps.library import Library
+    from glyphvec.apps.predict import Predictor
     lib = Library.load(small_index)
     # a 2-step model gives nearly the same curves for every A; set the second A apart so
     # that dragging from one to the other has to change the answer

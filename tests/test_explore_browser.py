@@ -16,9 +16,9 @@ pytestmark = pytest.mark.skipif(not (CHROMIUM and DRIVER),
 
 @pytest.fixture(scope="module")
 def page(tmp_path_factory, small_index, tiny_model):
-    from glyphvec.explore import serve
-    from glyphvec.library import Library
-    from glyphvec.predict import Predictor
+    from glyphvec.apps.explore import serve
+    from glyphvec.apps.library import Library
+    from glyphvec.apps.predict import Predictor
     d = tmp_path_factory.mktemp("exb")
     srv = serve(Library.load(small_index), Predictor(tiny_model), "127.0.0.1", 0)
     threading.Thread(target=srv.serve_forever, daemon=True).start()

@@ -4,11 +4,11 @@ import numpy as np
 import pytest
 from fontTools.pens.areaPen import AreaPen
 
-from glyphvec.export import build_ufo, glyph_svg, orient, write_ufo
-from glyphvec.fonts import FontSource
-from glyphvec.outline import Outline
-from glyphvec.raster import rasterize
-from glyphvec.sample import sample_glyph
+from glyphvec.output.export import build_ufo, glyph_svg, orient, write_ufo
+from glyphvec.inputs.fonts import FontSource
+from glyphvec.geometry.outline import Outline
+from glyphvec.geometry.raster import rasterize
+from glyphvec.inputs.canvas import sample_glyph
 
 
 def contour_areas(glyph_like) -> list[float]:

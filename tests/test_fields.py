@@ -4,10 +4,10 @@ import numpy as np
 import pytest
 import torch
 
-from glyphvec import fields
-from glyphvec.fonts import FontSource
-from glyphvec.frame import pixel_grid
-from glyphvec.sample import sample_glyph
+from glyphvec.geometry import fields
+from glyphvec.inputs.fonts import FontSource
+from glyphvec.geometry.frame import pixel_grid
+from glyphvec.inputs.canvas import sample_glyph
 
 RES = 128
 
@@ -142,8 +142,8 @@ def test_target_field_of_a_square(box_font):
 
 def test_target_field_of_a_circle():
     from conftest import draw_circle_quads
-    from glyphvec.outline import QuadSegmentPen
-    from glyphvec.sample import place
+    from glyphvec.geometry.outline import QuadSegmentPen
+    from glyphvec.inputs.canvas import place
     pen = QuadSegmentPen()
     draw_circle_quads(pen, 450.0, 350.0, 350.0)  # exact (unrounded) quadratic arcs
     _, oc = place(pen.outline())

@@ -4,8 +4,8 @@ from fontTools.pens.areaPen import AreaPen
 
 from conftest import real_fonts
 from glyphvec.errors import FontError, GlyphError
-from glyphvec.fonts import FontSource, parse_location
-from glyphvec.outline import Outline
+from glyphvec.inputs.fonts import FontSource, parse_location
+from glyphvec.geometry.outline import Outline
 
 
 def area(outline: Outline) -> float:

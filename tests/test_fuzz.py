@@ -71,8 +71,8 @@ PNG = _png()
 @SETTINGS
 @given(EDITS, st.sampled_from([".ttf", ".otf", ".woff2", ".ttc"]))
 def test_fuzz_font_loading(edits, suffix):
-    from glyphvec.fonts import FontSource
-    from glyphvec.sample import sample_glyph
+    from glyphvec.inputs.fonts import FontSource
+    from glyphvec.inputs.canvas import sample_glyph
     p = TMP / f"f{suffix}"
     p.write_bytes(mutate(FONT, edits))
     try:
@@ -90,7 +90,7 @@ def test_fuzz_font_loading(edits, suffix):
 @SETTINGS
 @given(EDITS, st.sampled_from([".png", ".gif", ".jpg", ".bmp"]))
 def test_fuzz_image_loading(edits, suffix):
-    from glyphvec.images import load_image
+    from glyphvec.inputs.images import load_image
     p = TMP / f"i{suffix}"
     p.write_bytes(mutate(PNG, edits))
     try:

@@ -80,8 +80,22 @@ def _read_manifest() -> dict[str, str]:
     return {path: digest for digest, path in rows}
 
 
+def _produce_in_a_fresh_process(work: Path) -> dict[str, str]:
+    """:func:`produce` in a new interpreter with one thread: no state of other tests (torch's
+    thread count changes float sums) and the same result on any number of cores."""
+    import json
+    import subprocess
+    env = dict(os.environ, OMP_NUM_THREADS="1", MKL_NUM_THREADS="1", NUMBA_NUM_THREADS="1")
+    code = (f"import json, sys; sys.path.insert(0, {str(HERE)!r}); import test_golden; "
+            f"print(json.dumps(test_golden.produce(__import__('pathlib').Path({str(work)!r}))))")
+    r = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True,
+                       timeout=600)
+    assert r.returncode == 0, r.stderr[-3000:]
+    return json.loads(r.stdout.strip().splitlines()[-1])
+
+
 def test_outputs_are_byte_identical_to_the_golden_manifest(tmp_path):
-    got = produce(tmp_path)
+    got = _produce_in_a_fresh_process(tmp_path)
     want = _read_manifest()
     assert sorted(got) == sorted(want), "a different set of output files"
     changed = [p for p in want if got[p] != want[p]]
@@ -91,7 +105,7 @@ def test_outputs_are_byte_identical_to_the_golden_manifest(tmp_path):
 if __name__ == "__main__":
     import tempfile
     with tempfile.TemporaryDirectory() as d:
-        digests = produce(Path(d))
+        digests = _produce_in_a_fresh_process(Path(d))
     MANIFEST.parent.mkdir(exist_ok=True)
     MANIFEST.write_text("".join(f"{h}  {p}\n" for p, h in digests.items()))
     print(f"wrote {MANIFEST} ({len(digests)} files)")

@@ -3,9 +3,9 @@ import pytest
 from PIL import Image
 
 from glyphvec.errors import ImageError
-from glyphvec.fonts import FontSource
-from glyphvec.images import load_image
-from glyphvec.sample import sample_glyph
+from glyphvec.inputs.fonts import FontSource
+from glyphvec.inputs.images import load_image
+from glyphvec.inputs.canvas import sample_glyph
 
 
 def glyph_image(box_font, size=(400, 420), scale=0.35, offset=(40, 30)):

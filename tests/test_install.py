@@ -36,6 +36,8 @@ def _package_modules() -> list[str]:
     out = []
     for f in sorted(PKG.rglob("*.py")):
         parts = f.relative_to(ROOT).with_suffix("").parts
+        if parts[-1] == "__main__":  # runs the command line when imported
+            continue
         if parts[-1] == "__init__":
             parts = parts[:-1]
         out.append(".".join(parts))
@@ -125,9 +127,9 @@ def test_every_module_imports_from_the_installed_wheel(wheel_site, tmp_path):
 import importlib, json, sys
 mods = {_package_modules()!r}
 files = {{m: importlib.import_module(m).__file__ for m in mods}}
-from glyphvec.templates import letter_templates, template_dir
-from glyphvec.predict import DEFAULT_MODEL
-from glyphvec.model import load_weights
+from glyphvec.model.templates import letter_templates, template_dir
+from glyphvec.apps.predict import DEFAULT_MODEL
+from glyphvec.model.network import load_weights
 model = load_weights(DEFAULT_MODEL)
 print(json.dumps({{"files": files, "templates": str(template_dir()),
                   "letters": sorted(letter_templates()), "model": str(DEFAULT_MODEL),

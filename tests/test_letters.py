@@ -10,7 +10,7 @@ from conftest import cli_run as run, tiny_train
 
 
 def _state(path):
-    from glyphvec.model import load_weights
+    from glyphvec.model.network import load_weights
     return load_weights(path).state_dict()
 
 
@@ -28,7 +28,7 @@ def cls_run(tiny_data, tiny_model, tmp_path_factory):
 
 
 def test_keeps_the_predictor_and_adds_a_residual_classifier(cls_run, tiny_model):
-    from glyphvec.model import load_weights
+    from glyphvec.model.network import load_weights
     m = load_weights(cls_run / "model.safetensors")
     assert m.cfg.classifier_arch == "res"
     new, old = m.state_dict(), _state(tiny_model)
@@ -43,7 +43,7 @@ def test_keeps_the_predictor_and_adds_a_residual_classifier(cls_run, tiny_model)
 def test_resume_is_exact(cls_run, tiny_data, tiny_model, tmp_path, monkeypatch):
     import os
     import signal
-    import glyphvec.letters as L
+    import glyphvec.model.classifier as L
     out = tmp_path / "run"
     real, calls = L.augment, []
 
@@ -74,8 +74,8 @@ def test_resume_is_exact(cls_run, tiny_data, tiny_model, tmp_path, monkeypatch):
 
 
 def test_it_learns_the_training_glyphs(tiny_data, tiny_model, tmp_path):
-    from glyphvec.dataset import GlyphData
-    from glyphvec.predict import Predictor
+    from glyphvec.model.dataset import GlyphData
+    from glyphvec.apps.predict import Predictor
     out = tmp_path / "run"
     r = run("-q", "train-classifier", "--data", tiny_data, "--init", tiny_model, "--out", out,
             "--steps", 60, "--batch", 16, "--lr", 3e-3, "--no-augment", "--val-every", 60)
@@ -90,7 +90,7 @@ def test_it_learns_the_training_glyphs(tiny_data, tiny_model, tmp_path):
 
 
 def test_combine_takes_each_part_from_its_file(cls_run, tiny_data, tiny_model, tmp_path):
-    from glyphvec.model import load_weights
+    from glyphvec.model.network import load_weights
     # another predictor (trained 3 steps) with the classifier of the classifier run
     other = tmp_path / "other"
     assert tiny_train(tiny_data, other, 3).exit_code == 0
@@ -115,14 +115,14 @@ def test_combine_takes_each_part_from_its_file(cls_run, tiny_data, tiny_model, t
 
 
 def test_model_files_from_before_the_second_classifier_load_as_conv4():
-    from glyphvec.model import ModelConfig
+    from glyphvec.model.network import ModelConfig
     d = json.loads(ModelConfig().to_json())
     del d["classifier_arch"]
     assert ModelConfig.from_json(json.dumps(d)).classifier_arch == "conv4"
 
 
 def test_augmentation_is_reproducible_and_keeps_ink():
-    from glyphvec.letters import augment
+    from glyphvec.model.classifier import augment
     x = torch.zeros(8, 1, 64, 64)
     x[:, :, 16:48, 28:36] = 1  # a vertical bar
     a = augment(x, torch.Generator().manual_seed(3))

@@ -2,9 +2,9 @@ import math
 
 import torch
 
-from glyphvec import losses
-from glyphvec.fields import distance_field
-from glyphvec.frame import pixel_grid
+from glyphvec.model import losses
+from glyphvec.geometry.fields import distance_field
+from glyphvec.geometry.frame import pixel_grid
 
 RES = 32
 

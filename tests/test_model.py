@@ -1,7 +1,7 @@
 import pytest
 import torch
 
-from glyphvec.model import GlyphNet, ModelConfig, load_weights, n_params, save_weights
+from glyphvec.model.network import GlyphNet, ModelConfig, load_weights, n_params, save_weights
 
 
 @pytest.mark.parametrize("coords,pool", [(False, "avg"), (True, "flatten")])

@@ -1,10 +1,10 @@
 import numpy as np
 
-from glyphvec.fonts import FontSource
-from glyphvec.metrics import chamfer_px
-from glyphvec.refine import RefineConfig, refine
-from glyphvec.sample import sample_glyph
-from glyphvec.templates import letter_templates
+from glyphvec.inputs.fonts import FontSource
+from glyphvec.geometry.metrics import chamfer_px
+from glyphvec.apps.refine import RefineConfig, refine
+from glyphvec.inputs.canvas import sample_glyph
+from glyphvec.model.templates import letter_templates
 
 
 def test_refine_moves_template_curves_onto_the_glyph(quad_font):
@@ -21,9 +21,9 @@ def test_refine_moves_template_curves_onto_the_glyph(quad_font):
 def test_iso_outline_of_a_grey_image_is_sub_pixel(quad_font):
     """The 0.5 iso-contour of an anti-aliased render lies on the true outline to a small
     fraction of a pixel; thresholding the same render is off by about half a pixel."""
-    from glyphvec.frame import Transform
-    from glyphvec.raster import coverage
-    from glyphvec.trace import iso_outline
+    from glyphvec.geometry.frame import Transform
+    from glyphvec.geometry.raster import coverage
+    from glyphvec.geometry.trace import iso_outline
     s = sample_glyph(FontSource(quad_font).glyph("D"))
     res = 128
     ink = coverage(s.outline, res)  # anti-aliased, canvas placement
@@ -37,7 +37,7 @@ def test_iso_outline_of_a_grey_image_is_sub_pixel(quad_font):
 
 
 def test_adaptive_splits_until_within_the_tolerance(quad_font):
-    from glyphvec.refine import adaptive, curve_errors
+    from glyphvec.apps.refine import adaptive, curve_errors
     s = sample_glyph(FontSource(quad_font).glyph("D"))
     start = letter_templates()["D"].curves
     plain = refine([start], [s.outline], RefineConfig(steps=100))[0]
@@ -54,10 +54,10 @@ def test_adaptive_splits_until_within_the_tolerance(quad_font):
 
 
 def test_iso_outline_drops_specks_and_robust_refinement_ignores_far_ink():
-    from glyphvec.curves import CurveSet, Topology
-    from glyphvec.frame import Transform
-    from glyphvec.outline import Outline
-    from glyphvec.trace import iso_outline
+    from glyphvec.geometry.curves import CurveSet, Topology
+    from glyphvec.geometry.frame import Transform
+    from glyphvec.geometry.outline import Outline
+    from glyphvec.geometry.trace import iso_outline
     ink = np.zeros((64, 64), np.float32)
     ink[16:48, 16:48] = 1.0
     ink[2, 60] = 1.0  # a one-pixel speck
@@ -82,7 +82,7 @@ def test_iso_outline_drops_specks_and_robust_refinement_ignores_far_ink():
 
 
 def test_a_tangled_start_is_retried_from_the_template(quad_font):
-    from glyphvec.curves import CurveSet
+    from glyphvec.geometry.curves import CurveSet
     s = sample_glyph(FontSource(quad_font).glyph("D"))
     tpl = letter_templates()["D"].curves
     rng = np.random.default_rng(1)

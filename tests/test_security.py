@@ -37,7 +37,7 @@ def test_malicious_resume_state_is_refused(tiny_data, tmp_path):
 
 
 def test_index_with_a_pickled_array_is_refused(tmp_path):
-    from glyphvec.library import Library
+    from glyphvec.apps.library import Library
     proof = tmp_path / "pwned"
     buf = io.BytesIO()
     np.savez(buf, vectors=np.array([Evil(str(proof))], dtype=object),
@@ -52,7 +52,7 @@ def test_index_with_a_pickled_array_is_refused(tmp_path):
 
 def test_model_file_is_data_only(tmp_path):
     """A pickle renamed to .safetensors is not loaded as a model."""
-    from glyphvec.model import load_weights
+    from glyphvec.model.network import load_weights
     proof = tmp_path / "pwned"
     p = tmp_path / "evil.safetensors"
     p.write_bytes(pickle.dumps(Evil(str(proof))))

@@ -3,9 +3,9 @@ import string
 import numpy as np
 import pytest
 
-from glyphvec.fonts import FontSource
-from glyphvec.sample import place
-from glyphvec.templates import (fit_template, letter_templates, load_templates,
+from glyphvec.inputs.fonts import FontSource
+from glyphvec.inputs.canvas import place
+from glyphvec.model.templates import (fit_template, letter_templates, load_templates,
                                 template_error)
 
 
@@ -36,7 +36,7 @@ def test_fit_any_character_and_topology(quad_font, box_font):
 
 
 def test_template_json_round_trip(tmp_path):
-    from glyphvec.templates import Template, save_template
+    from glyphvec.model.templates import Template, save_template
     t = letter_templates()["B"]
     p = save_template(t, tmp_path)
     back = load_templates(tmp_path)["B"]

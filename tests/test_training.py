@@ -21,7 +21,7 @@ def run(*args):
 
 
 def test_dataset_contents(tiny_data, tmp_path, box_font):
-    from glyphvec.dataset import GlyphData
+    from glyphvec.model.dataset import GlyphData
     idx = json.loads((tiny_data / "index.json").read_text())
     s = idx["summary"]
     # Box: A B C, Quad: D O, CFF: A O, Var: A (default instance only: the test font has
@@ -53,7 +53,7 @@ def test_duplicate_faces_kept_once(tmp_path, box_font):
 
 
 def test_split_is_by_family():
-    from glyphvec.dataset import split_of
+    from glyphvec.model.dataset import split_of
     assert split_of("Noto Sans") == split_of("noto sans ")
     sides = {split_of(f"Family {i}") for i in range(200)}
     assert sides == {"train", "val"}
@@ -84,8 +84,8 @@ def test_train_and_resume_exactly(tiny_data, tmp_path):
 def test_ctrl_c_finishes_the_step_then_resume_is_exact(tiny_data, tmp_path, monkeypatch):
     import os
     import signal
-    import glyphvec.train as T
-    from glyphvec.model import ModelConfig
+    import glyphvec.model.training as T
+    from glyphvec.model.network import ModelConfig
     a, b = tmp_path / "a", tmp_path / "b"
     assert _train(tiny_data, a, 6).exit_code == 0
     real, calls = T.compute_loss, []
@@ -210,7 +210,7 @@ def test_vectorize_font_and_image(tiny_model, quad_font, tmp_path):
     j = json.loads((out / "glyph.json").read_text())
     assert j["glyphs"][0]["character"] in LETTERS and 0 < j["recognised"] <= 1
     # a model without a classifier asks for --letter
-    from glyphvec.model import GlyphNet, ModelConfig, save_weights
+    from glyphvec.model.network import GlyphNet, ModelConfig, save_weights
     plain = tmp_path / "plain.safetensors"
     save_weights(GlyphNet(ModelConfig(widths=(8, 16), blocks=(1, 1), classifier=False,
                                       alphabet=LETTERS)), plain)
@@ -221,9 +221,9 @@ def test_vectorize_font_and_image(tiny_model, quad_font, tmp_path):
 def test_eval_cross_checks(box_font, quad_font, tmp_path):
     """The metric on the font's own outlines is ~0, and on a shifted copy ~ the shift."""
     from fontTools.pens.transformPen import TransformPen
-    from glyphvec.export import build_ufo, write_ufo
-    from glyphvec.fonts import FontSource
-    from glyphvec.sample import sample_glyph
+    from glyphvec.output.export import build_ufo, write_ufo
+    from glyphvec.inputs.fonts import FontSource
+    from glyphvec.inputs.canvas import sample_glyph
     src = FontSource(quad_font)
     g = src.glyph("D")
     write_ufo(build_ufo([("D", g.outline, g.advance)], src.info), tmp_path / "same.ufo")
@@ -233,7 +233,7 @@ def test_eval_cross_checks(box_font, quad_font, tmp_path):
     assert "| D |" in (tmp_path / "same.md").read_text()
     assert json.loads((tmp_path / "same.json").read_text())["mean"]["chamfer_px"] < 0.01
     # shift by 5 font units: at the canvas scale, shift_px = 5 * sx * 128
-    from glyphvec.outline import QuadSegmentPen
+    from glyphvec.geometry.outline import QuadSegmentPen
     pen = QuadSegmentPen()
     g.outline.draw(TransformPen(pen, (1, 0, 0, 1, 5, 0)))
     write_ufo(build_ufo([("D", pen.outline(), g.advance)], src.info), tmp_path / "shift.ufo")
@@ -279,9 +279,9 @@ def test_ablation_switches(tiny_data, tmp_path, flags, present, absent):
     if "simple" in flags:
         assert cfg["model"]["templates"] == "simple"
         # the simple template of a one-loop letter is the 15-curve ring, not the letter's
-        from glyphvec.model import load_weights
+        from glyphvec.model.network import load_weights
         m = load_weights(out / "model.safetensors")
-        from glyphvec.templates import load_templates
+        from glyphvec.model.templates import load_templates
         ring = load_templates()["simple-1"].curves.points
         c = m.cfg.alphabet.index("C")
         assert np.allclose(m.tpl_points[c, :15].numpy(), ring, atol=1e-6)
@@ -321,7 +321,7 @@ def test_model_and_schedule_flags_reach_the_run(tiny_data, tmp_path):
 
 def test_cosine_schedule_and_classifier_logged(tiny_data, tmp_path):
     import csv
-    from glyphvec.train import TrainConfig, lr_at
+    from glyphvec.model.training import TrainConfig, lr_at
     c = TrainConfig(lr=1e-3, steps=100, lr_schedule="cosine")
     assert lr_at(c, 0) == 1e-3 and abs(lr_at(c, 100) - 5e-5) < 1e-12
     assert lr_at(c, 25) > lr_at(c, 50) > lr_at(c, 75) > lr_at(c, 100)
@@ -338,10 +338,10 @@ def test_cosine_schedule_and_classifier_logged(tiny_data, tmp_path):
 
 
 def test_refinement_is_on_by_default_and_can_be_turned_off(tiny_model, quad_font, tmp_path):
-    from glyphvec.fonts import FontSource
-    from glyphvec.metrics import chamfer_px
-    from glyphvec.outline import Outline
-    from glyphvec.sample import sample_glyph
+    from glyphvec.inputs.fonts import FontSource
+    from glyphvec.geometry.metrics import chamfer_px
+    from glyphvec.geometry.outline import Outline
+    from glyphvec.inputs.canvas import sample_glyph
 
     def vec(out, *flags):
         r = CliRunner().invoke(main, ["vectorize", str(quad_font), "-o", str(out), "--model",
@@ -438,10 +438,10 @@ def test_font_files_out_pass_ots_render_like_the_ufo_and_are_reproducible(
     import ots
     import ufoLib2
     from fontTools.ttLib import TTFont
-    from glyphvec.fonts import FontSource
-    from glyphvec.metrics import iou
-    from glyphvec.outline import QuadSegmentPen
-    from glyphvec.sample import sample_glyph
+    from glyphvec.inputs.fonts import FontSource
+    from glyphvec.geometry.metrics import iou
+    from glyphvec.geometry.outline import QuadSegmentPen
+    from glyphvec.inputs.canvas import sample_glyph
     monkeypatch.setenv("SOURCE_DATE_EPOCH", "1700000000")
     outs = []
     for k in range(2):
@@ -480,7 +480,7 @@ def test_font_files_out_pass_ots_render_like_the_ufo_and_are_reproducible(
 def test_dataset_build_interrupted_resumes_only_what_is_missing(tmp_path, monkeypatch,
                                                                 box_font, quad_font, cff_font):
     import shutil
-    from glyphvec import dataset
+    from glyphvec.model import dataset
     monkeypatch.setattr(dataset, "SHARD_FACES", 1)  # one shard per face
     src = tmp_path / "src"
     src.mkdir()
@@ -504,7 +504,7 @@ def test_dataset_build_interrupted_resumes_only_what_is_missing(tmp_path, monkey
 
 def test_an_ignored_sigint_stays_ignored():
     import signal
-    from glyphvec.train import StopSignals
+    from glyphvec.model.training import StopSignals
     before = signal.signal(signal.SIGINT, signal.SIG_IGN)  # as under nohup
     try:
         s = StopSignals()

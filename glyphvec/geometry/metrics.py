@@ -13,9 +13,9 @@ from __future__ import annotations
 import numpy as np
 import torch
 
-from .fields import distance_field
-from .outline import Outline, sample_segments
-from .raster import coverage
+from glyphvec.geometry.fields import distance_field
+from glyphvec.geometry.outline import Outline, sample_segments
+from glyphvec.geometry.raster import coverage
 
 N_SAMPLES = 2000
 RES = 128

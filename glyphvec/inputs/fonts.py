@@ -22,8 +22,8 @@ import math
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from .errors import FontError, GlyphError
-from .outline import Outline, QuadSegmentPen
+from glyphvec.errors import FontError, GlyphError
+from glyphvec.geometry.outline import Outline, QuadSegmentPen
 
 #: cu2qu tolerance, as a fraction of the em (issue: ≤ 1/1000 em).
 CU2QU_TOLERANCE_EM = 1.0 / 1000

@@ -15,8 +15,8 @@ from pathlib import Path
 
 import numpy as np
 
-from .curves import CurveSet, Topology
-from .outline import Outline, eval_quad, sample_segments, segment_lengths
+from glyphvec.geometry.curves import CurveSet, Topology
+from glyphvec.geometry.outline import Outline, eval_quad, sample_segments, segment_lengths
 
 FORMAT = "glyphvec-template/1"
 FIRST_LOOP, OTHER_LOOP = 15, 4
@@ -104,7 +104,7 @@ def simple_for(t: Template, templates: dict[str, Template]) -> Template:
 
 
 def save_template(t: Template, directory: Path) -> Path:
-    from .io import atomic_write_text
+    from glyphvec.files import atomic_write_text
     directory = Path(directory)
     directory.mkdir(parents=True, exist_ok=True)
     path = directory / template_file_name(t.name)

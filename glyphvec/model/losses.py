@@ -9,7 +9,7 @@ import math
 
 import torch
 
-from .fields import distance_field
+from glyphvec.geometry.fields import distance_field
 
 #: Surface band: γ = 2 pixels of the loss grid (the paper: "twice the diameter of a voxel").
 BAND_PX = 2.0

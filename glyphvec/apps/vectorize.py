@@ -8,11 +8,11 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from .errors import GlyphvecError
-from .export import build_ufo, glyph_svg, write_json, write_svg, write_ufo
-from .fonts import FONT_SUFFIXES, FontSource
-from .images import IMAGE_SUFFIXES, load_image
-from .sample import sample_glyph
+from glyphvec.errors import GlyphvecError
+from glyphvec.output.export import build_ufo, glyph_svg, write_json, write_svg, write_ufo
+from glyphvec.inputs.fonts import FONT_SUFFIXES, FontSource
+from glyphvec.inputs.images import IMAGE_SUFFIXES, load_image
+from glyphvec.inputs.canvas import sample_glyph
 
 
 #: What ``--format`` may name, and its default.
@@ -41,7 +41,7 @@ def refined(curves, targets, steps: int | None, max_error: float | None = None,
     """The curves refined against their targets (canvas outlines); ``steps=0``: as given.
     With ``max_error`` (pixels at 128²), curves are split until each is within it.  With
     ``pred``, a glyph stuck in a poor fit is retried from its template."""
-    from .refine import RefineConfig, adaptive, refine
+    from glyphvec.apps.refine import RefineConfig, adaptive, refine
     cfg = RefineConfig() if steps is None else RefineConfig(steps=steps)
     if cfg.steps <= 0:
         return curves
@@ -85,7 +85,7 @@ def vectorize_font(pred, path: Path, out: Path, letters: str, force: bool,
     if "ufo" in formats:
         write_ufo(build_ufo(glyphs, info), ufo_path, overwrite=force)
     if fonts_out:
-        from .fontfile import write_font
+        from glyphvec.output.fontfile import write_font
         for fmt, p in fonts_out.items():
             write_font(p, glyphs, info, fmt)
     if "svg" in formats:
@@ -96,7 +96,7 @@ def vectorize_font(pred, path: Path, out: Path, letters: str, force: bool,
            "glyphs": [dict(cs.to_json(), advance=s.advance) for s, cs in zip(samples, curves)]}
     if "json" in formats:
         write_json(folder / "curves.json", doc)
-    from .preview import tile_sheet
+    from glyphvec.output.preview import tile_sheet
     tile_sheet(curves, folder / "preview.png", tile=160, cols=min(8, len(curves)),
                labels=[s.char for s in samples], rasters=[s.raster for s in samples])
     return {"glyphs": len(samples), "failed": failed}
@@ -126,7 +126,7 @@ def vectorize_image(pred, path: Path, out: Path, letter: str | None, force: bool
         ch, confidence = pred.recognise([s.ink])[0]
     cs = pred.curves([s.ink], [ch], [s.transform])[0]
     if refine_steps != 0:
-        from .trace import blur_target, iso_outline
+        from glyphvec.geometry.trace import blur_target, iso_outline
         edge, level = blur_target(s.full)  # a blurred image: its edge, deconvolved
         target = iso_outline(edge, s.transform, level)
         if target.contours:
@@ -169,9 +169,9 @@ _worker: dict = {}
 
 
 def _init(opts, worker: bool = True):
-    from .predict import Predictor
+    from glyphvec.apps.predict import Predictor
     if worker:  # one thread per worker process; the main process keeps torch's default
-        from .fields import set_threads
+        from glyphvec.geometry.fields import set_threads
         set_threads(1)
     _worker["pred"] = Predictor(opts["model"], opts["device"])
     _worker["opts"] = opts

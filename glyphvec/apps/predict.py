@@ -5,9 +5,9 @@ from pathlib import Path
 
 import numpy as np
 
-from .curves import CurveSet, Topology
+from glyphvec.geometry.curves import CurveSet, Topology
 
-DEFAULT_MODEL = Path(__file__).resolve().parent / "weights" / "default.safetensors"
+DEFAULT_MODEL = Path(__file__).resolve().parent.parent / "weights" / "default.safetensors"
 
 
 def loop_sizes_from_next(nxt: np.ndarray, mask: np.ndarray) -> tuple[int, ...]:
@@ -22,9 +22,9 @@ def loop_sizes_from_next(nxt: np.ndarray, mask: np.ndarray) -> tuple[int, ...]:
 class Predictor:
     def __init__(self, model_path=None, device: str = "auto", batch: int = 64):
         import torch
-        from .errors import GlyphvecError
-        from .model import load_weights
-        from .train import pick_device
+        from glyphvec.errors import GlyphvecError
+        from glyphvec.model.network import load_weights
+        from glyphvec.model.training import pick_device
         path = Path(model_path) if model_path else DEFAULT_MODEL
         if not path.exists():
             raise GlyphvecError("model file not found" + (
@@ -79,7 +79,7 @@ class Predictor:
 
     def recognise(self, rasters) -> list[tuple[str, float]]:
         """The letter of each raster by the model's classifier, with its probability."""
-        from .errors import GlyphvecError
+        from glyphvec.errors import GlyphvecError
         if self.model.classifier is None:
             raise GlyphvecError("this model has no letter classifier; pass --letter",
                                 self.path)

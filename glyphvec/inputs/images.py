@@ -17,8 +17,8 @@ from pathlib import Path
 
 import numpy as np
 
-from .errors import ImageError
-from .frame import Transform, frame_for_bounds
+from glyphvec.errors import ImageError
+from glyphvec.geometry.frame import Transform, frame_for_bounds
 
 #: Larger images are refused before they are decoded (decompression bombs).
 MAX_PIXELS = 50_000_000
@@ -140,7 +140,7 @@ def normalise_ink(ink: np.ndarray, path=None) -> np.ndarray:
                          f"is needed)", path)
     if lo <= 0.02 and hi >= 0.98:
         return ink
-    from .trace import BLURRED_EDGE_PX, edge_width
+    from glyphvec.geometry.trace import BLURRED_EDGE_PX, edge_width
     stretched = np.clip((ink - lo) / (hi - lo), 0.0, 1.0).astype(np.float32)
     if edge_width(stretched) < BLURRED_EDGE_PX:
         return stretched

@@ -26,12 +26,12 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from . import losses
-from .augment import damage
-from .dataset import GlyphData
-from .fields import distance_field
-from .frame import pixel_grid
-from .model import GlyphNet, ModelConfig, n_params
+from glyphvec.model import losses
+from glyphvec.model.augment import damage
+from glyphvec.model.dataset import GlyphData
+from glyphvec.geometry.fields import distance_field
+from glyphvec.geometry.frame import pixel_grid
+from glyphvec.model.network import GlyphNet, ModelConfig, n_params
 
 
 @dataclass
@@ -186,7 +186,7 @@ def compute_loss(out: dict, batch: dict, cfg: TrainConfig, step: int, grid: torc
 @torch.no_grad()
 def validate(model, data: GlyphData, cfg: TrainConfig, grid, res, device, step) -> dict:
     """Mean loss terms and an approximate Chamfer error (px at 128²) on held-out families."""
-    from .outline import sample_segments
+    from glyphvec.geometry.outline import sample_segments
     model.eval()
     n = min(cfg.val_samples, len(data))
     if n == 0:
@@ -243,8 +243,8 @@ def save_checkpoint(run: Path, model, opt, step: int, batches: Batches, cfg: Tra
     """``resume.pt`` first (self-contained: weights, optimizer, step, RNG, data position),
     then ``model.safetensors`` (the weights for users).  Each is written atomically, and a
     kill between the two leaves a complete ``resume.pt`` to continue from."""
-    from .io import atomic_path, atomic_write_bytes
-    from .model import weights_bytes
+    from glyphvec.files import atomic_path, atomic_write_bytes
+    from glyphvec.model.network import weights_bytes
     m = model.module if hasattr(model, "module") else model
     blob = weights_bytes(m, {"train": cfg.to_dict(), "step": str(step)})
     state = {
@@ -266,7 +266,7 @@ def save_checkpoint(run: Path, model, opt, step: int, batches: Batches, cfg: Tra
 
 
 def load_checkpoint(run: Path, model, opt, batches: Batches, device) -> tuple[int, dict]:
-    from .errors import GlyphvecError
+    from glyphvec.errors import GlyphvecError
     rpath = run / "resume.pt"
     try:
         state = torch.load(rpath, map_location="cpu", weights_only=True)
@@ -299,8 +299,8 @@ def load_checkpoint(run: Path, model, opt, batches: Batches, device) -> tuple[in
     if not wpath.exists() or _sha256(wpath) != state["weights_sha256"]:
         # killed between the two writes, or the weights file was changed: the resume
         # state is complete, so the weights file is rewritten from it
-        from .io import atomic_write_bytes
-        from .model import weights_bytes
+        from glyphvec.files import atomic_write_bytes
+        from glyphvec.model.network import weights_bytes
         atomic_write_bytes(wpath, weights_bytes(m, {"step": str(step)}))
     _truncate_log(run, step)
     return step, dict(state.get("best", {}))
@@ -360,7 +360,7 @@ def _truncate_log(run: Path, step: int) -> None:
     lines = path.read_text().splitlines(keepends=True)
     keep = lines[:1] + [ln for ln in lines[1:] if int(ln.split(",", 1)[0]) <= step]
     if len(keep) != len(lines):
-        from .io import atomic_write_text
+        from glyphvec.files import atomic_write_text
         atomic_write_text(path, "".join(keep))
 
 
@@ -383,7 +383,7 @@ def append_log(run: Path, row: dict):
 def plot_log(run: Path):
     """loss.png: training loss (log scale) and validation Chamfer px against step."""
     from PIL import Image, ImageDraw
-    from .io import atomic_path
+    from glyphvec.files import atomic_path
     path = run / "log.csv"
     if not path.exists():
         return
@@ -454,7 +454,7 @@ def train(cfg: TrainConfig, resume: bool = False, progress: bool = True) -> dict
             torch.cuda.set_device(device)
         dist.init_process_group("nccl" if device.type == "cuda" else "gloo")
     if cfg.threads:
-        from .fields import set_threads
+        from glyphvec.geometry.fields import set_threads
         set_threads(cfg.threads)
     torch.manual_seed(cfg.seed)
     run = Path(cfg.out)
@@ -482,7 +482,7 @@ def train(cfg: TrainConfig, resume: bool = False, progress: bool = True) -> dict
         from torch.nn.parallel import DistributedDataParallel as DDP
         model = DDP(model, device_ids=[device.index] if device.type == "cuda" else None)
     if rank == 0:
-        from .io import atomic_write_text
+        from glyphvec.files import atomic_write_text
         atomic_write_text(run / "config.json", json.dumps(cfg.to_dict(), indent=1))
         print(f"glyphvec train: {len(data)} train / {len(val)} val glyphs, "
               f"{n_params(model)} parameters, device {device}, world {world}, "

@@ -5,9 +5,9 @@ import colorsys
 
 import numpy as np
 
-from .io import atomic_path
-from .outline import eval_quad
-from .raster import rasterize
+from glyphvec.files import atomic_path
+from glyphvec.geometry.outline import eval_quad
+from glyphvec.geometry.raster import rasterize
 
 
 def _colour(i: int, n: int) -> tuple[int, int, int]:

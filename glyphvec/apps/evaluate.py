@@ -6,17 +6,17 @@ from pathlib import Path
 
 import numpy as np
 
-from .errors import GlyphvecError
-from .fonts import FontSource
-from .metrics import score
-from .sample import sample_glyph
+from glyphvec.errors import GlyphvecError
+from glyphvec.inputs.fonts import FontSource
+from glyphvec.geometry.metrics import score
+from glyphvec.inputs.canvas import sample_glyph
 
 
 def _ufo_outlines(path: Path) -> dict[str, object]:
     """Outlines of a UFO's glyphs by character, in font units, as quadratic Outlines."""
     import ufoLib2
     from fontTools.pens.cu2quPen import Cu2QuPen
-    from .outline import QuadSegmentPen
+    from glyphvec.geometry.outline import QuadSegmentPen
     font = ufoLib2.Font.open(path, validate=True)
     out = {}
     for g in font:
@@ -34,7 +34,7 @@ def evaluate(items, model=None, against=None, letters=None, device="auto", log=p
     pred = None
     ufo = _ufo_outlines(Path(against)) if against else None
     if ufo is None:
-        from .predict import Predictor
+        from glyphvec.apps.predict import Predictor
         pred = Predictor(model, device)
     alphabet = letters or (pred.alphabet if pred else "ABCDEFGHIJKLMNOPQRSTUVWXYZ")
     fonts, failed, failed_fonts, per_letter = [], [], [], {}
@@ -69,7 +69,7 @@ def evaluate(items, model=None, against=None, letters=None, device="auto", log=p
                                  [s.transform for s in samples])
             t_pred += time.perf_counter() - t0
             n_pred += len(samples)
-            from .vectorize import refined
+            from glyphvec.apps.vectorize import refined
             t0 = time.perf_counter()
             curves = refined(curves, [s.outline for s in samples], refine_steps, max_error,
                              pred=pred)

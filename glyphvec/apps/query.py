@@ -8,13 +8,13 @@ from pathlib import Path
 
 import numpy as np
 
-from .curves import CurveSet
-from .errors import GlyphvecError
-from .fonts import FONT_SUFFIXES, FontSource
-from .images import load_image
-from .outline import Outline
-from .sample import sample_glyph
-from .trace import blur_target, despeckle, fill_gaps, iso_outline
+from glyphvec.geometry.curves import CurveSet
+from glyphvec.errors import GlyphvecError
+from glyphvec.inputs.fonts import FONT_SUFFIXES, FontSource
+from glyphvec.inputs.images import load_image
+from glyphvec.geometry.outline import Outline
+from glyphvec.inputs.canvas import sample_glyph
+from glyphvec.geometry.trace import blur_target, despeckle, fill_gaps, iso_outline
 
 
 @dataclass
@@ -82,7 +82,7 @@ def interpolate_points(a: np.ndarray, b: np.ndarray, steps: int) -> list[np.ndar
 
 
 def _samples(points: np.ndarray, topology, k: int = 16) -> np.ndarray:
-    from .outline import eval_quad
+    from glyphvec.geometry.outline import eval_quad
     cs = CurveSet(points, topology)
     t = np.tile(np.linspace(0, 1, k, endpoint=False), (len(cs.segments), 1))
     return eval_quad(cs.segments, t).reshape(-1, 2)
@@ -112,8 +112,8 @@ def mix_glyphs(pred, style: Path, structure: Path, ch: str, out: Path, force: bo
     """Style × structure: STYLE's real outline of ``ch`` warped from STYLE's curves onto
     STRUCTURE's.  Writes ``OUT/mix-<ch>.svg``, ``OUT/mix-<ch>.ufo`` (one glyph, STYLE's
     units and metrics) and, with ``grid`` fonts, ``OUT/mix-<ch>-grid.png``."""
-    from .export import build_ufo, glyph_svg, write_svg, write_ufo
-    from .vectorize import char_file
+    from glyphvec.output.export import build_ufo, glyph_svg, write_svg, write_ufo
+    from glyphvec.apps.vectorize import char_file
     stem = f"mix-{char_file(ch)}"
     paths = [out / f"{stem}.svg", out / f"{stem}.ufo"]
     if grid:
@@ -139,7 +139,7 @@ def mix_glyphs(pred, style: Path, structure: Path, ch: str, out: Path, force: bo
         from PIL import Image
         tile = 128
         sheet = Image.new("L", ((n + 1) * tile, (n + 1) * tile), 255)
-        from .raster import rasterize
+        from glyphvec.geometry.raster import rasterize
         for i, a in enumerate(fonts):  # row: style, column: structure
             sheet.paste(Image.fromarray(255 - a.raster).resize((tile, tile)), (0, (i + 1) * tile))
             sheet.paste(Image.fromarray(255 - a.raster).resize((tile, tile)), ((i + 1) * tile, 0))
@@ -147,7 +147,7 @@ def mix_glyphs(pred, style: Path, structure: Path, ch: str, out: Path, force: bo
                 o = a.outline if i == j else mix_outline(pred, a, b)
                 sheet.paste(Image.fromarray(255 - rasterize(o, tile)),
                             ((j + 1) * tile, (i + 1) * tile))
-        from .io import atomic_path
+        from glyphvec.files import atomic_path
         with atomic_path(paths[2], ".png") as tmp:
             sheet.save(tmp, format="PNG")
     return paths
@@ -158,7 +158,7 @@ def mix_outline(pred, style_q: Query, structure_q: Query, refine_steps: int | No
 
     Both curve sets are refined against their own outlines first, so that each curve sits
     on the part of the letter it stands for in both fonts."""
-    from .vectorize import refined
+    from glyphvec.apps.vectorize import refined
     a, b = pred.curves([style_q.raster, structure_q.raster], [style_q.char] * 2,
                        [style_q.transform, structure_q.transform])
     targets = [style_q.outline, structure_q.outline]
@@ -195,9 +195,9 @@ def repair_batch(pred, rasters, transforms, chars, fulls=None, steps: int = REPA
                  passes: int = REPAIR_PASSES) -> list[CurveSet]:
     """``repair_curves`` for many glyphs in one batch (each pass: one network call, one
     refinement of all)."""
-    from .frame import Transform
-    from .raster import coverage_on
-    from .refine import RefineConfig, refine
+    from glyphvec.geometry.frame import Transform
+    from glyphvec.geometry.raster import coverage_on
+    from glyphvec.apps.refine import RefineConfig, refine
     # the prior sees a despeckled copy (salt-and-pepper noise misleads the network: 4.1 px
     # from the outline against 1.1 clean, docs/repair.md); refinement fits the image itself
     seen = [despeckle(r) for r in rasters]
@@ -248,7 +248,7 @@ def repair_batch(pred, rasters, transforms, chars, fulls=None, steps: int = REPA
 
 def _filled(seen: np.ndarray, cs: CurveSet) -> np.ndarray:
     """The network's (despeckled) view of a raster with the area of ``cs`` inked in."""
-    from .raster import rasterize
+    from glyphvec.geometry.raster import rasterize
     r = np.asarray(seen)
     ink = rasterize(cs.outline(), r.shape[0])
     return np.maximum(r, ink if r.dtype == np.uint8 else ink.astype(r.dtype) / 255)
@@ -263,7 +263,7 @@ def repair_image(pred, path: Path, out: Path, letter: str | None, force: bool = 
     Writes ``OUT/<stem>.svg`` and ``OUT/<stem>.json`` in the image's pixel coordinates and
     ``OUT/<stem>.compare.png`` (the input beside the repaired glyph); ``stem`` defaults to
     the image's own."""
-    from .export import glyph_svg, write_json, write_svg
+    from glyphvec.output.export import glyph_svg, write_json, write_svg
     path = Path(path)
     stem = stem or path.stem
     names = [out / f"{stem}.svg", out / f"{stem}.json", out / f"{stem}.compare.png"]
@@ -285,8 +285,8 @@ def repair_image(pred, path: Path, out: Path, letter: str | None, force: bool = 
 
 def _compare(raster, cs: CurveSet, out: Path, tile: int = 256) -> None:
     from PIL import Image, ImageDraw
-    from .io import atomic_path
-    from .preview import paste_input_and_curves
+    from glyphvec.files import atomic_path
+    from glyphvec.output.preview import paste_input_and_curves
     im = Image.new("RGB", (2 * tile, tile + 18), "white")
     d = ImageDraw.Draw(im)
     paste_input_and_curves(im, d, raster, cs, 0, 0, tile)

@@ -11,9 +11,9 @@ from __future__ import annotations
 import io
 import re
 
-from .export import _glyph_name, orient
-from .fonts import FontInfo
-from .outline import Outline
+from glyphvec.output.export import _glyph_name, orient
+from glyphvec.inputs.fonts import FontInfo
+from glyphvec.geometry.outline import Outline
 
 
 def _ps_name(info: FontInfo) -> str:
@@ -115,5 +115,5 @@ def build_font(glyphs: list[tuple[str, Outline, float]], info: FontInfo, fmt: st
 
 
 def write_font(path, glyphs, info: FontInfo, fmt: str) -> None:
-    from .io import atomic_write_bytes
+    from glyphvec.files import atomic_write_bytes
     atomic_write_bytes(path, build_font(glyphs, info, fmt))

@@ -10,8 +10,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from .frame import Transform
-from .outline import Outline
+from glyphvec.geometry.frame import Transform
+from glyphvec.geometry.outline import Outline
 
 
 def iso_outline(ink: np.ndarray, transform: Transform, level: float = 0.5,
@@ -83,7 +83,7 @@ def deblur(ink: np.ndarray, sigmas, iters: int = DEBLUR_ITERS) -> np.ndarray:
     full): the blur undone as far as the image allows, so that edges are steep again and
     strokes the blur dimmed regain their full ink."""
     import torch
-    from .augment import gaussian
+    from glyphvec.model.augment import gaussian
     sigmas = list(np.atleast_1d(np.asarray(sigmas, np.float64)))
     d = torch.tensor(np.asarray(ink, np.float32)).clamp(1e-4, 1.0)[None].repeat(
         len(sigmas), 1, 1)
@@ -109,9 +109,9 @@ def blur_target(ink: np.ndarray) -> tuple[np.ndarray, float]:
     if s0 <= 0:
         return ink, 0.5
     import torch
-    from .augment import gaussian
+    from glyphvec.model.augment import gaussian
     h, w = ink.shape
-    from .raster import coverage_on
+    from glyphvec.geometry.raster import coverage_on
     px = Transform(1.0, 1.0, 0.0, 0.0)  # contours in image pixels: rendered as they are
     sigmas = [s0 * f for f in DEBLUR_SIGMA_SCALES]
     target = torch.tensor(ink, dtype=torch.float32)

@@ -14,8 +14,8 @@ from dataclasses import dataclass
 import numpy as np
 from fontTools.pens.transformPen import TransformPen
 
-from .frame import Transform
-from .outline import Outline
+from glyphvec.geometry.frame import Transform
+from glyphvec.geometry.outline import Outline
 
 
 @dataclass(frozen=True)

@@ -27,7 +27,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .errors import GlyphvecError
+from glyphvec.errors import GlyphvecError
 
 FORMAT = "glyphvec-index/1"
 
@@ -90,7 +90,7 @@ class Library:
 
     # -- files -------------------------------------------------------------------------
     def save(self, path) -> None:
-        from .io import atomic_write_bytes
+        from glyphvec.files import atomic_write_bytes
         self.flush()
         meta = {"format": FORMAT, "faces": self.faces, "curves": self.curves,
                 "model": self.model, "sha256": _digest(self.vectors, self.letter, self.face)}
@@ -158,9 +158,9 @@ _w: dict = {}
 
 
 def _winit(model, device, letters, worker=True):
-    from .predict import Predictor
+    from glyphvec.apps.predict import Predictor
     if worker:
-        from .fields import set_threads
+        from glyphvec.geometry.fields import set_threads
         set_threads(1)
     _w["pred"] = Predictor(model, device)
     _w["letters"] = letters
@@ -168,8 +168,8 @@ def _winit(model, device, letters, worker=True):
 
 def _wface(item):
     """One face → (face dict, chars, points) or (face dict, None, error message)."""
-    from .fonts import FontSource
-    from .sample import sample_glyph
+    from glyphvec.inputs.fonts import FontSource
+    from glyphvec.inputs.canvas import sample_glyph
     path, fi, size, mtime = item
     face = {"file": str(path), "face_index": fi, "size": size, "mtime": mtime}
     pred = _w["pred"]
@@ -199,8 +199,8 @@ def build_index(paths, out: Path, model=None, device="auto", letters=None, add=F
     Resumable: progress is saved every ``save_every`` faces to ``out.partial``; running
     the same command again continues from it.  ``add``: extend an existing ``out``.
     Faces already in the index (same file, face, size and mtime) are skipped."""
-    from .fonts import count_faces, find_fonts
-    from .predict import DEFAULT_MODEL
+    from glyphvec.inputs.fonts import count_faces, find_fonts
+    from glyphvec.apps.predict import DEFAULT_MODEL
     out = Path(out)
     partial = out.with_name(out.name + ".partial")
     if partial.exists():

@@ -27,7 +27,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .frame import PLACEMENT
+from glyphvec.geometry.frame import PLACEMENT
 
 FORMAT = "glyphvec-dataset/1"
 SHARD_FACES = 64
@@ -81,7 +81,7 @@ def _instances(path: Path, font_number: int) -> list[tuple[dict, str]]:
 
 
 def _family(path: Path, font_number: int) -> tuple[str, str]:
-    from .fonts import FontSource
+    from glyphvec.inputs.fonts import FontSource
     try:
         src = FontSource(path, font_number)
         return src.info.family, src.info.style
@@ -91,8 +91,8 @@ def _family(path: Path, font_number: int) -> tuple[str, str]:
 
 def plan_faces(sources: list[Path]) -> list[FaceRef]:
     """The faces to take: corpus folders by their manifest, other files and folders whole."""
-    from .corpus import corpus_files
-    from .fonts import count_faces, find_fonts
+    from glyphvec.inputs.corpus import corpus_files
+    from glyphvec.inputs.fonts import count_faces, find_fonts
     refs: list[FaceRef] = []
     seen = set()
     for src in sources:
@@ -127,11 +127,11 @@ def _outline_sig(outline_canvas) -> int:
 
 def process_face(ref: FaceRef, alphabet: str, res: int, field_res: int):
     """All glyphs of one face: arrays, plus a list of (what, why) skips."""
-    from .errors import GlyphvecError
-    from .fields import outline_field
-    from .fonts import FontSource
-    from .sample import sample_glyph
-    from .fields import set_threads
+    from glyphvec.errors import GlyphvecError
+    from glyphvec.geometry.fields import outline_field
+    from glyphvec.inputs.fonts import FontSource
+    from glyphvec.inputs.canvas import sample_glyph
+    from glyphvec.geometry.fields import set_threads
     set_threads(1)
     rows, skips = [], []
     try:
@@ -161,7 +161,7 @@ def process_face(ref: FaceRef, alphabet: str, res: int, field_res: int):
 
 def _build_shard(args):
     data, k, refs, first_face, alphabet, res, field_res = args
-    from .io import atomic_dir
+    from glyphvec.files import atomic_dir
     out = Path(data) / "shards" / f"{k:05d}"
     if (out / "done.json").exists():
         return k, json.loads((out / "done.json").read_text())
@@ -204,7 +204,7 @@ def build(sources, out: Path, alphabet: str, res: int = 128, field_res: int = 64
         refs = [asdict(r) for r in plan_faces([Path(s) for s in sources])]
         if limit:
             refs = refs[:limit]
-        from .io import atomic_write_text
+        from glyphvec.files import atomic_write_text
         atomic_write_text(faces_path, json.dumps({"meta": meta, "faces": refs}))
     shards = [(str(out), k, refs[i: i + SHARD_FACES], i, alphabet, res, field_res)
               for k, i in enumerate(range(0, len(refs), SHARD_FACES))]
@@ -229,7 +229,7 @@ def build(sources, out: Path, alphabet: str, res: int = 128, field_res: int = 64
 
 def finalize(out: Path, refs: list[dict], n_shards: int) -> dict:
     """Dedupe faces by their glyph signatures and write index.json."""
-    from .io import atomic_write_text
+    from glyphvec.files import atomic_write_text
     face_sigs: dict[int, list] = {}
     offsets = []
     total = 0

@@ -39,7 +39,7 @@ def handle_errors(fn):
     """One line and exit 1 for domain and OS errors; a traceback only with -vv."""
     @functools.wraps(fn)
     def wrapper(*a, **kw):
-        from .errors import GlyphvecError
+        from glyphvec.errors import GlyphvecError
         try:
             return fn(*a, **kw)
         except (GlyphvecError, OSError, ValueError) as e:
@@ -102,11 +102,11 @@ def rasterize(fonts, out, letters, res, field, font_number, location, force):
     """Rasterize glyphs on the model's canvas (and their exact distance fields)."""
     import numpy as np
     from PIL import Image
-    from .errors import GlyphvecError
-    from .fonts import FontSource, find_fonts, parse_location
-    from .io import atomic_path
-    from .sample import sample_glyph
-    from .vectorize import char_file
+    from glyphvec.errors import GlyphvecError
+    from glyphvec.inputs.fonts import FontSource, find_fonts, parse_location
+    from glyphvec.files import atomic_path
+    from glyphvec.inputs.canvas import sample_glyph
+    from glyphvec.apps.vectorize import char_file
 
     check_out_dir(out)
     loc = parse_location(location)
@@ -168,9 +168,9 @@ def templates():
 @handle_errors
 def templates_fit(font, letters, topology, font_number, out):
     """Fit templates to a reference glyph's outline."""
-    from .fonts import FontSource
-    from .sample import place
-    from .templates import default_topology, fit_template, save_template, template_error, \
+    from glyphvec.inputs.fonts import FontSource
+    from glyphvec.inputs.canvas import place
+    from glyphvec.model.templates import default_topology, fit_template, save_template, template_error, \
         template_dir
     src = FontSource(font, font_number)
     out = out or template_dir()
@@ -193,7 +193,7 @@ def templates_fit(font, letters, topology, font_number, out):
 @handle_errors
 def templates_simple(out):
     """Write the three simple templates (one, two, three loops)."""
-    from .templates import save_template, simple_template, template_dir
+    from glyphvec.model.templates import save_template, simple_template, template_dir
     for n in (1, 2, 3):
         log(str(save_template(simple_template(n), out or template_dir())))
 
@@ -205,8 +205,8 @@ def templates_simple(out):
 @handle_errors
 def templates_show(out, directory):
     """Draw all templates into one PNG contact sheet."""
-    from .preview import template_sheet
-    from .templates import load_templates
+    from glyphvec.output.preview import template_sheet
+    from glyphvec.model.templates import load_templates
     ts = load_templates(directory)
     template_sheet(list(ts.values()), out)
     log(f"{out}: {len(ts)} templates")
@@ -226,7 +226,7 @@ def dataset():
 @handle_errors
 def dataset_fetch(out, no_debian, no_pypi):
     """Download the corpus listed in glyphvec/data/corpus/ (resumable)."""
-    from .corpus import fetch
+    from glyphvec.inputs.corpus import fetch
     s = fetch(out, debian=not no_debian, pypi=not no_pypi)
     log(f"debian: {s['debian_ok']} ok, {len(s['debian_failed'])} failed; "
         f"pypi: {s['pypi_ok']} ok, {len(s['pypi_failed'])} failed")
@@ -245,7 +245,7 @@ def dataset_fetch(out, no_debian, no_pypi):
 @handle_errors
 def dataset_build(sources, out, letters, res, field_res, jobs, limit):
     """Build a memory-mapped dataset (resumable: run again to finish)."""
-    from .dataset import build
+    from glyphvec.model.dataset import build
     check_out_dir(out)
     s = build(sources, out, parse_letters(letters), res, field_res, jobs, limit,
               progress=not Ctx.quiet)
@@ -275,7 +275,7 @@ def _resumed_settings(out: Path, config_cls, given: dict, renames: dict, what: s
     caller: a run trains in the --out it is given (a copied run folder once trained into
     the folder its config.json named).  ``check(saved)`` may raise on a bad file."""
     import dataclasses
-    from .errors import GlyphvecError
+    from glyphvec.errors import GlyphvecError
     try:
         saved = json.loads((out / "config.json").read_text())
         if check is not None:
@@ -293,8 +293,8 @@ def _resumed_init(saved: dict, default: Path) -> str:
     """The --init model of a classifier run resumed without --init: the shipped default
     model when the run started from a file with its SHA-256, else an error that asks for
     --init (the run records the file's name and hash, not where it lay)."""
-    from .errors import GlyphvecError
-    from .train import _sha256
+    from glyphvec.errors import GlyphvecError
+    from glyphvec.model.training import _sha256
     name, digest = saved.get("init"), saved.get("init_sha256")
     if digest is not None and default.is_file() and _sha256(default) == digest:
         return str(default)
@@ -347,8 +347,8 @@ def train(data, out, steps, batch, lr, loss, no_surface, no_alignment, templates
           template_decay, time_limit, resume, align_region, lr_schedule, no_classifier,
           damage):
     """Train the predictor (also under torchrun --nproc_per_node=N)."""
-    from .model import ModelConfig
-    from .train import TrainConfig, train as run_train
+    from glyphvec.model.network import ModelConfig
+    from glyphvec.model.training import TrainConfig, train as run_train
     mc = ModelConfig(templates=templates, coords=coords, pool=pool,
                      classifier=not no_classifier)
     if width:
@@ -400,8 +400,8 @@ def train(data, out, steps, batch, lr, loss, no_surface, no_alignment, templates
 def train_classifier(data, out, init, arch, steps, batch, lr, no_augment, ckpt_every,
                      val_every, seed, threads, time_limit, resume):
     """Train the letter classifier alone (augmented), keeping a model's predictor."""
-    from .letters import ClassifierTrainConfig, train_classifier as run
-    from .predict import DEFAULT_MODEL
+    from glyphvec.model.classifier import ClassifierTrainConfig, train_classifier as run
+    from glyphvec.apps.predict import DEFAULT_MODEL
     given = dict(arch=arch, steps=steps, batch=batch, lr=lr, augment=not no_augment,
                  ckpt_every=ckpt_every, val_every=val_every, seed=seed, threads=threads,
                  time_limit_min=time_limit)
@@ -434,10 +434,10 @@ def model():
 @handle_errors
 def model_combine(predictor, classifier, out, force):
     """One model file: the predictor of PREDICTOR with the letter classifier of CLASSIFIER."""
-    from .errors import GlyphvecError
-    from .letters import combine
-    from .model import load_weights, save_weights
-    from .train import _sha256
+    from glyphvec.errors import GlyphvecError
+    from glyphvec.model.classifier import combine
+    from glyphvec.model.network import load_weights, save_weights
+    from glyphvec.model.training import _sha256
     if out.exists() and not force:
         raise GlyphvecError("exists; pass --force to overwrite", out)
     p, c = load_weights(predictor), load_weights(classifier)
@@ -478,8 +478,8 @@ def model_combine(predictor, classifier, out, force):
 def vectorize(inputs, out, letters, letter, model, device, font_number, location, invert,
               force, jobs, refine_steps, no_refine, max_error, formats):
     """Vectorise fonts, folders of fonts, or glyph images."""
-    from .fonts import parse_location
-    from .vectorize import FORMATS, classify_inputs, run_batch
+    from glyphvec.inputs.fonts import parse_location
+    from glyphvec.apps.vectorize import FORMATS, classify_inputs, run_batch
     fmts = tuple(f.strip().lower() for f in formats.split(",") if f.strip())
     bad = [f for f in fmts if f not in FORMATS]
     if bad or not fmts:
@@ -546,7 +546,7 @@ def eval_cmd(fonts, model, against, letters, split, data, cls, limit, json_out, 
              device, refine_steps, no_refine, max_error):
     """Score vectorisation against the fonts' own outlines (DESIGN.md §3)."""
     import numpy as np
-    from .evaluate import evaluate, print_table
+    from glyphvec.apps.evaluate import evaluate, print_table
     items = [(Path(f), 0, {}, "") for f in fonts]
     if split:
         if not data:
@@ -565,11 +565,11 @@ def eval_cmd(fonts, model, against, letters, split, data, cls, limit, json_out, 
                    log=log, refine_steps=0 if no_refine else refine_steps,
                    max_error=max_error)
     print_table(res)
-    from .io import atomic_write_text
+    from glyphvec.files import atomic_write_text
     if json_out:
         atomic_write_text(json_out, json.dumps(res, indent=1))
     if md_out and res["mean"]["glyphs"]:
-        from .evaluate import markdown
+        from glyphvec.apps.evaluate import markdown
         what = f"split {split}" + (f", class {cls}" if cls else "") if split else "fonts"
         atomic_write_text(md_out, markdown(res, what))
     if res["failed_fonts"]:  # a batch scores the others, then reports the failure
@@ -590,7 +590,7 @@ def eval_cmd(fonts, model, against, letters, split, data, cls, limit, json_out, 
 @handle_errors
 def index_cmd(inputs, out, add, force, letters, model, device, jobs):
     """Vectorise a font collection into a curve-space index (resumable)."""
-    from .library import build_index
+    from glyphvec.apps.library import build_index
     partial = out.with_name(out.name + ".partial")
     if out.exists() and not (add or force) and not partial.exists():
         fail(f"{out}: exists (use --add to extend it or --force to replace it)")
@@ -611,16 +611,16 @@ def index_cmd(inputs, out, add, force, letters, model, device, jobs):
 
 
 def _sheet(pred, lib, q, hits, out):
-    from .curves import CurveSet
-    from .preview import tile_sheet
-    from .sample import sample_glyph
+    from glyphvec.geometry.curves import CurveSet
+    from glyphvec.output.preview import tile_sheet
+    from glyphvec.inputs.canvas import sample_glyph
     tiles = [pred.curves([q.raster], [q.char], [q.transform])[0]]
     rasters, labels = [q.raster], [f"query {q.label}"[:28]]
     for row, dist in hits:
         info = lib.describe(row)
         ras = None
         try:
-            from .fonts import FontSource
+            from glyphvec.inputs.fonts import FontSource
             ras = sample_glyph(FontSource(info["file"], info["face_index"]).glyph(
                 info["character"])).raster
         except Exception:  # a font that has moved since it was indexed: curves only
@@ -643,9 +643,9 @@ def _sheet(pred, lib, q, hits, out):
 @handle_errors
 def neighbors(query, index_path, k, letter, model, as_json, out):
     """The k nearest glyphs of the index to QUERY (an image, or a font with --letter)."""
-    from .apps import curves_of, load_query
-    from .library import Library
-    from .predict import Predictor
+    from glyphvec.apps.query import curves_of, load_query
+    from glyphvec.apps.library import Library
+    from glyphvec.apps.predict import Predictor
     lib = Library.load(index_path)
     pred = Predictor(model)
     q = load_query(pred, query, letter, log=log)
@@ -680,13 +680,13 @@ def neighbors(query, index_path, k, letter, model, as_json, out):
 @handle_errors
 def interpolate(a, b, index_path, steps, letter, model, out, force):
     """A straight path in curve space from A to B, with the nearest real glyph at each step."""
-    from .apps import curves_of, interpolate_points, load_query
-    from .curves import CurveSet
-    from .export import glyph_svg, write_svg
-    from .library import Library
-    from .preview import filled_strip
-    from .predict import Predictor
-    from .sample import sample_glyph
+    from glyphvec.apps.query import curves_of, interpolate_points, load_query
+    from glyphvec.geometry.curves import CurveSet
+    from glyphvec.output.export import glyph_svg, write_svg
+    from glyphvec.apps.library import Library
+    from glyphvec.output.preview import filled_strip
+    from glyphvec.apps.predict import Predictor
+    from glyphvec.inputs.canvas import sample_glyph
     check_out_dir(out)
     lib = Library.load(index_path)
     pred = Predictor(model)
@@ -713,7 +713,7 @@ def interpolate(a, b, index_path, steps, letter, model, out, force):
             click.echo(f"step {i}: nearest {info['family']} {info['style']} {ch} "
                        f"({hit[0][1]:.4f})  {info['file']}")
             try:
-                from .fonts import FontSource
+                from glyphvec.inputs.fonts import FontSource
                 rasters.append(sample_glyph(FontSource(info["file"], info["face_index"])
                                             .glyph(ch)).raster)
             except Exception:
@@ -727,7 +727,7 @@ def interpolate(a, b, index_path, steps, letter, model, out, force):
 
 
 def _canvas_px():
-    from .frame import Transform
+    from glyphvec.geometry.frame import Transform
     return Transform(512.0, 512.0, 0.0, 0.0)
 
 
@@ -745,8 +745,8 @@ def _canvas_px():
 @handle_errors
 def mix(style, structure, letter, model, grid, out, force):
     """Warp STYLE's outline of a letter onto STRUCTURE's curves (the paper's mixing)."""
-    from .apps import mix_glyphs
-    from .predict import Predictor
+    from glyphvec.apps.query import mix_glyphs
+    from glyphvec.apps.predict import Predictor
     check_out_dir(out)
     pred = Predictor(model)
     r = mix_glyphs(pred, style, structure, letter, out, force, grid)
@@ -772,9 +772,9 @@ def repair(images, out, letter, model, force, refine_steps, passes):
     For each IMAGE writes OUT/<stem>.svg, OUT/<stem>.json (image pixel coordinates) and
     OUT/<stem>.compare.png; with one IMAGE, -o may name the SVG itself (fixed.svg: then
     fixed.json and fixed.compare.png beside it)."""
-    from .apps import repair_image
-    from .errors import GlyphvecError
-    from .predict import Predictor
+    from glyphvec.apps.query import repair_image
+    from glyphvec.errors import GlyphvecError
+    from glyphvec.apps.predict import Predictor
     stem = None
     if out.suffix.lower() == ".svg" and not out.is_dir():
         if len(images) != 1:
@@ -813,9 +813,9 @@ def repair(images, out, letter, model, force, refine_steps, passes):
 @handle_errors
 def explore(index_path, port, host, model):
     """Browse an index by dragging a glyph's control points (a local web page)."""
-    from .explore import serve
-    from .library import Library
-    from .predict import Predictor
+    from glyphvec.apps.explore import serve
+    from glyphvec.apps.library import Library
+    from glyphvec.apps.predict import Predictor
     lib = Library.load(index_path)
     srv = serve(lib, Predictor(model), host, port)
     h, p = srv.server_address[:2]

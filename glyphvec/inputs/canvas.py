@@ -5,10 +5,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .fonts import Glyph
-from .frame import Transform, frame_for_bounds
-from .outline import Outline
-from .raster import rasterize
+from glyphvec.inputs.fonts import Glyph
+from glyphvec.geometry.frame import Transform, frame_for_bounds
+from glyphvec.geometry.outline import Outline
+from glyphvec.geometry.raster import rasterize
 
 
 @dataclass
@@ -35,6 +35,6 @@ def sample_glyph(glyph: Glyph, res: int = 128, field: bool = False,
     t, oc = place(glyph.outline)
     s = GlyphSample(glyph.char, rasterize(oc, res), t, oc, glyph.advance)
     if field:
-        from .fields import outline_field
+        from glyphvec.geometry.fields import outline_field
         s.field = outline_field(oc.segments, field_res or res).numpy()
     return s

@@ -18,7 +18,7 @@ import numpy as np
 
 ASSETS = {"/": ("index.html", "text/html; charset=utf-8"),
           "/app.js": ("app.js", "text/javascript; charset=utf-8")}
-WEB = Path(__file__).resolve().parent / "web"
+WEB = Path(__file__).resolve().parent.parent / "web"
 MAX_BODY = 4 << 20  # an uploaded glyph image, base64: 4 MiB is plenty
 MAX_K = 50
 
@@ -100,8 +100,8 @@ class Explorer:
         except ValueError:
             raise ApiError(400, "image: not valid base64") from None
         import tempfile
-        from .apps import load_query
-        from .errors import GlyphvecError
+        from glyphvec.apps.query import load_query
+        from glyphvec.errors import GlyphvecError
         with tempfile.TemporaryDirectory() as d:
             p = Path(d) / "upload.png"
             p.write_bytes(raw)

@@ -21,8 +21,8 @@ import torch
 import torch.nn as nn
 import torch.nn.functional as F
 
-from .curves import segments_from_points
-from .frame import PLACEMENT
+from glyphvec.geometry.curves import segments_from_points
+from glyphvec.geometry.frame import PLACEMENT
 
 
 @dataclass
@@ -123,7 +123,7 @@ CLASSIFIERS = {"conv4": LetterClassifier, "res": ResClassifier}
 
 def template_tensors(alphabet: str, kind: str, c_max: int, directory=None):
     """Per character: template points (L, C, 2, 2), next index (L, C), mask (L, C)."""
-    from .templates import letter_templates, load_templates, simple_for
+    from glyphvec.model.templates import letter_templates, load_templates, simple_for
     letters = letter_templates(directory)
     allt = load_templates(directory)
     P = np.full((len(alphabet), c_max, 2, 2), 0.5, np.float32)
@@ -231,7 +231,7 @@ def weights_bytes(model: GlyphNet, extra: dict | None = None) -> bytes:
 
 def save_weights(model: GlyphNet, path, extra: dict | None = None) -> None:
     """Weights in safetensors (atomically), config as JSON metadata."""
-    from .io import atomic_write_bytes
+    from glyphvec.files import atomic_write_bytes
     atomic_write_bytes(path, weights_bytes(model, extra))
 
 
@@ -239,7 +239,7 @@ def load_weights(path, device="cpu") -> GlyphNet:
     """Load a model from safetensors (never executes code from the file)."""
     from safetensors import safe_open
     from safetensors.torch import load_file
-    from .errors import GlyphvecError
+    from glyphvec.errors import GlyphvecError
     try:
         with safe_open(str(path), framework="pt") as f:
             meta = f.metadata() or {}

@@ -24,7 +24,7 @@ import numpy as np
 import torch
 import torch.nn.functional as F
 
-from .dataset import GlyphData
+from glyphvec.model.dataset import GlyphData
 
 SIDE = 64  # the classifiers' working resolution
 
@@ -52,7 +52,7 @@ class ClassifierTrainConfig:
         """As a run records it (config.json): no machine paths.  The dataset by its folder's
         name, the --init model by its file name and SHA-256 (a resume finds it again from
         that, or is given --init); the run folder is where the file lies."""
-        from .train import _sha256
+        from glyphvec.model.training import _sha256
         d = asdict(self)
         d["data"] = Path(self.data).name
         del d["out"]
@@ -152,8 +152,8 @@ def accuracy(body, rasters: np.ndarray, letters: np.ndarray, batch: int = 512) -
 
 def build_model(cfg: ClassifierTrainConfig):
     """The --init model with a fresh classifier of ``cfg.arch``; all else frozen."""
-    from .errors import GlyphvecError
-    from .model import GlyphNet, load_weights
+    from glyphvec.errors import GlyphvecError
+    from glyphvec.model.network import GlyphNet, load_weights
     if not Path(cfg.init).is_file():
         raise GlyphvecError("the --init model is not there (on --resume, pass --init with "
                             "where its file is now)", cfg.init)
@@ -170,11 +170,11 @@ def build_model(cfg: ClassifierTrainConfig):
 
 def train_classifier(cfg: ClassifierTrainConfig, resume: bool = False,
                      progress: bool = True) -> dict:
-    from .io import atomic_write_text
-    from .train import (Sampler, StopSignals, append_log, plot_log, prepare_run_dir,
+    from glyphvec.files import atomic_write_text
+    from glyphvec.model.training import (Sampler, StopSignals, append_log, plot_log, prepare_run_dir,
                         save_checkpoint, start_or_resume)
     if cfg.threads:
-        from .fields import set_threads
+        from glyphvec.geometry.fields import set_threads
         set_threads(cfg.threads)
     torch.manual_seed(cfg.seed)
     run = Path(cfg.out)
@@ -257,7 +257,7 @@ def combine(predictor, classifier):
     """A model with the predictor (encoder, heads, templates) of ``predictor`` and the
     letter classifier of ``classifier`` (both GlyphNet); they must share alphabet and
     raster size."""
-    from .model import GlyphNet
+    from glyphvec.model.network import GlyphNet
     if classifier.classifier is None:
         raise ValueError("the classifier model has no letter classifier")
     for key in ("alphabet", "res"):

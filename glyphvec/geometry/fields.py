@@ -166,7 +166,7 @@ def _numba_solver():
         return None
     if _numba is None:
         try:
-            from . import _kernel_numba
+            from glyphvec.geometry import _kernel_numba
             _numba = _kernel_numba.solve_min
         except Exception:  # pragma: no cover - numba missing or broken
             _numba = False
@@ -271,7 +271,7 @@ def outline_field(segments, res: int = 128, dtype=torch.float32, device=None):
     ``segments``: (N, 3, 2) in canvas units (unit square).  Returns (res, res) in pixels.
     Computed by the same kernel as predictions, in float64 for the target.
     """
-    from .frame import pixel_grid
+    from glyphvec.geometry.frame import pixel_grid
     seg = torch.as_tensor(segments, dtype=torch.float64, device=device)[None]
     grid = torch.as_tensor(pixel_grid(res, dtype="float64"), device=device)
     d = distance_field(seg, grid)[0]

@@ -24,9 +24,9 @@ from dataclasses import dataclass
 import numpy as np
 import torch
 
-from .curves import CurveSet, segments_from_points
-from .fields import closest, distance_field
-from .outline import sample_segments
+from glyphvec.geometry.curves import CurveSet, segments_from_points
+from glyphvec.geometry.fields import closest, distance_field
+from glyphvec.geometry.outline import sample_segments
 
 
 @dataclass

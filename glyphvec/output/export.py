@@ -14,9 +14,9 @@ import numpy as np
 
 from fontTools.pens.roundingPen import RoundingPen
 
-from .fonts import FontInfo
-from .io import atomic_dir, atomic_write_text
-from .outline import Outline, sample_segments
+from glyphvec.inputs.fonts import FontInfo
+from glyphvec.files import atomic_dir, atomic_write_text
+from glyphvec.geometry.outline import Outline, sample_segments
 
 
 def _point_in_polygon(pt, poly: np.ndarray) -> bool:
