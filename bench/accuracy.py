@@ -104,7 +104,7 @@ def main():
     if not shutil.which("potrace"):
         sys.exit("bench/accuracy.py: potrace is not installed (apt-get install potrace)")
     from glyphvec.apps.predict import Predictor
-    from glyphvec.apps.vectorize import refined
+    from glyphvec.apps.refine import refined
     pred = Predictor(args.model, "cpu")
     tols = [float(t) for t in args.tolerances.split(",") if t]
     methods = ["network", "refined"] + [f"adaptive {t:g} px" for t in tols] + [

@@ -97,7 +97,7 @@ def main():
                     help="trace.GAP_RADIUS_PX (px at 128²; 1000: never fill from the prior)")
     ap.add_argument("--gap-grow", type=float, default=None, help="trace.GAP_GROW_PX")
     args = ap.parse_args()
-    from glyphvec.apps import query as apps
+    from glyphvec.apps import repair as apps
     from glyphvec.geometry import trace
     from glyphvec.apps.predict import Predictor
     if args.gap_radius is not None:

@@ -47,7 +47,7 @@ def main():
     args = ap.parse_args()
     if not Path(args.font).exists():
         sys.exit(f"bench/repair_speed.py: {args.font}: no such font (--font)")
-    from glyphvec.apps.query import repair_image
+    from glyphvec.apps.repair import repair_image
     from glyphvec.apps.predict import Predictor
     pred = Predictor(args.model, "cpu")
     tmp = Path(tempfile.mkdtemp())

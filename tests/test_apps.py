@@ -120,7 +120,7 @@ def test_image_query_is_recognised_unless_a_letter_is_given(index, tiny_model, t
 
 def test_interpolate_writes_frames_and_refuses_other_topologies(index, fonts_dir, tiny_model,
                                                                 tmp_path):
-    from glyphvec.apps.query import interpolate_points
+    from glyphvec.apps.interpolate import interpolate_points
     a, b = np.zeros((3, 2, 2)), np.ones((3, 2, 2))
     path = interpolate_points(a, b, 5)
     assert len(path) == 5 and np.allclose(path[0], a) and np.allclose(path[-1], b)
@@ -141,7 +141,7 @@ def test_interpolate_writes_frames_and_refuses_other_topologies(index, fonts_dir
 
 
 def test_warp_is_identity_without_displacement_and_follows_a_shift():
-    from glyphvec.apps.query import warp_outline
+    from glyphvec.apps.mix import warp_outline
     from glyphvec.geometry.curves import Topology
     from glyphvec.geometry.outline import Outline
     rng = np.random.default_rng(0)
@@ -190,7 +190,8 @@ def test_repair_writes_pixel_coordinates_and_a_comparison(tiny_model, tmp_path):
 
 
 def test_isolated_noise_pixels_do_not_reach_the_repair_prior(tiny_model):
-    from glyphvec.apps.query import despeckle, repair_batch
+    from glyphvec.apps.repair import repair_batch
+    from glyphvec.geometry.trace import despeckle
     from glyphvec.geometry.frame import Transform
     from glyphvec.apps.predict import Predictor
     clean = np.zeros((128, 128), np.uint8)
@@ -230,7 +231,8 @@ def _thin_bar(width_px: float, blur: float = 0.0) -> np.ndarray:
 
 def test_each_repair_pass_shows_the_network_the_image_with_the_last_curves_filled_in(
         tiny_model):
-    from glyphvec.apps.query import despeckle, repair_batch
+    from glyphvec.apps.repair import repair_batch
+    from glyphvec.geometry.trace import despeckle
     from glyphvec.geometry.frame import Transform
     from glyphvec.apps.predict import Predictor
     from glyphvec.geometry.raster import rasterize
@@ -342,7 +344,7 @@ def test_fill_gaps_puts_the_prior_in_where_a_stroke_is_cut_and_nowhere_else():
 
 
 def test_repair_keeps_the_prior_across_a_cut_instead_of_pinching_to_its_rims():
-    from glyphvec.apps.query import repair_batch
+    from glyphvec.apps.repair import repair_batch
     from glyphvec.geometry.curves import CurveSet, Topology
     from glyphvec.geometry.frame import Transform
     from glyphvec.geometry.metrics import score
@@ -372,7 +374,7 @@ def test_repair_keeps_the_prior_across_a_cut_instead_of_pinching_to_its_rims():
 
 
 def test_repair_command_defaults_are_the_library_defaults():
-    from glyphvec.apps import query as apps
+    from glyphvec.apps import repair as apps
     from glyphvec.cli import repair
     d = {p.name: p.default for p in repair.params}
     assert d["passes"] == apps.REPAIR_PASSES and d["refine_steps"] == apps.REPAIR_STEPS
@@ -399,7 +401,7 @@ def test_repair_of_one_image_may_name_its_svg(tiny_model, tmp_path):
 
 
 def test_the_passes_before_the_last_refine_a_share_of_the_steps(monkeypatch):
-    from glyphvec.apps import query as apps
+    from glyphvec.apps import repair as apps
     from glyphvec.geometry.curves import CurveSet, Topology
     from glyphvec.geometry.frame import Transform
     import glyphvec.apps.refine as refine_mod

@@ -183,7 +183,7 @@ def test_directory_without_fonts_and_bad_output_paths(tmp_path, box_font, tiny_m
 
 
 def test_output_names_are_safe():
-    from glyphvec.apps.vectorize import safe_stem
+    from glyphvec.output.export import safe_stem
     assert safe_stem("CON") == "_CON" and safe_stem("nul.regular") == "_nul.regular"
     assert safe_stem("COM1") == "_COM1" and safe_stem("Console") == "Console"
     assert safe_stem("..") == "font" and safe_stem(".hidden") == "hidden"

@@ -69,7 +69,7 @@ def evaluate(items, model=None, against=None, letters=None, device="auto", log=p
                                  [s.transform for s in samples])
             t_pred += time.perf_counter() - t0
             n_pred += len(samples)
-            from glyphvec.apps.vectorize import refined
+            from glyphvec.apps.refine import refined
             t0 = time.perf_counter()
             curves = refined(curves, [s.outline for s in samples], refine_steps, max_error,
                              pred=pred)

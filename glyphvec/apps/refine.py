@@ -244,3 +244,17 @@ def adaptive(curves: list[CurveSet], outlines, max_error_px: float,
         for i, cs in zip(todo, done):
             cur[i] = cs
     return cur
+
+
+def refined(curves, targets, steps: int | None, max_error: float | None = None,
+            max_curves: int = 96, pred=None):
+    """The curves refined against their targets (canvas outlines); ``steps=0``: as given.
+    With ``max_error`` (pixels at 128²), curves are split until each is within it.  With
+    ``pred``, a glyph stuck in a poor fit is retried from its template."""
+    cfg = RefineConfig() if steps is None else RefineConfig(steps=steps)
+    if cfg.steps <= 0:
+        return curves
+    tpl = [pred.template(cs.character) for cs in curves] if pred is not None else None
+    if max_error:
+        return adaptive(curves, targets, max_error, cfg, max_curves, templates=tpl)
+    return refine(curves, targets, cfg, templates=tpl)

@@ -9,7 +9,9 @@ from __future__ import annotations
 from pathlib import Path
 
 from glyphvec.errors import GlyphvecError
-from glyphvec.output.export import build_ufo, glyph_svg, write_json, write_svg, write_ufo
+from glyphvec.apps.refine import refined
+from glyphvec.output.export import (build_ufo, char_file, glyph_svg, safe_stem, write_json,
+                                     write_svg, write_ufo)
 from glyphvec.inputs.fonts import FONT_SUFFIXES, FontSource
 from glyphvec.inputs.images import IMAGE_SUFFIXES, load_image
 from glyphvec.inputs.canvas import sample_glyph
@@ -18,37 +20,6 @@ from glyphvec.inputs.canvas import sample_glyph
 #: What ``--format`` may name, and its default.
 FORMATS = ("svg", "ufo", "json", "ttf", "otf")
 DEFAULT_FORMATS = ("svg", "ufo", "json")
-
-
-_RESERVED = {"CON", "PRN", "AUX", "NUL", *(f"COM{i}" for i in range(1, 10)),
-             *(f"LPT{i}" for i in range(1, 10))}
-
-
-def safe_stem(stem: str) -> str:
-    """An output name from a font's file stem: no path separators or control characters,
-    no leading dot, and not a name Windows reserves (``CON``, ``NUL``, ``COM1``...)."""
-    out = "".join("_" if (c in '/\\:*?"<>|' or ord(c) < 32) else c for c in stem).strip(" .")
-    out = out or "font"
-    return f"_{out}" if out.split(".")[0].upper() in _RESERVED else out
-
-
-def char_file(ch: str) -> str:
-    return ch if ch.isascii() and ch.isalnum() else f"U+{ord(ch):04X}"
-
-
-def refined(curves, targets, steps: int | None, max_error: float | None = None,
-            max_curves: int = 96, pred=None):
-    """The curves refined against their targets (canvas outlines); ``steps=0``: as given.
-    With ``max_error`` (pixels at 128²), curves are split until each is within it.  With
-    ``pred``, a glyph stuck in a poor fit is retried from its template."""
-    from glyphvec.apps.refine import RefineConfig, adaptive, refine
-    cfg = RefineConfig() if steps is None else RefineConfig(steps=steps)
-    if cfg.steps <= 0:
-        return curves
-    tpl = [pred.template(cs.character) for cs in curves] if pred is not None else None
-    if max_error:
-        return adaptive(curves, targets, max_error, cfg, max_curves, templates=tpl)
-    return refine(curves, targets, cfg, templates=tpl)
 
 
 def vectorize_font(pred, path: Path, out: Path, letters: str, force: bool,

@@ -106,7 +106,7 @@ def rasterize(fonts, out, letters, res, field, font_number, location, force):
     from glyphvec.inputs.fonts import FontSource, find_fonts, parse_location
     from glyphvec.files import atomic_path
     from glyphvec.inputs.canvas import sample_glyph
-    from glyphvec.apps.vectorize import char_file
+    from glyphvec.output.export import char_file
 
     check_out_dir(out)
     loc = parse_location(location)
@@ -680,7 +680,8 @@ def neighbors(query, index_path, k, letter, model, as_json, out):
 @handle_errors
 def interpolate(a, b, index_path, steps, letter, model, out, force):
     """A straight path in curve space from A to B, with the nearest real glyph at each step."""
-    from glyphvec.apps.query import curves_of, interpolate_points, load_query
+    from glyphvec.apps.interpolate import interpolate_points
+    from glyphvec.apps.query import curves_of, load_query
     from glyphvec.geometry.curves import CurveSet
     from glyphvec.output.export import glyph_svg, write_svg
     from glyphvec.apps.library import Library
@@ -745,7 +746,7 @@ def _canvas_px():
 @handle_errors
 def mix(style, structure, letter, model, grid, out, force):
     """Warp STYLE's outline of a letter onto STRUCTURE's curves (the paper's mixing)."""
-    from glyphvec.apps.query import mix_glyphs
+    from glyphvec.apps.mix import mix_glyphs
     from glyphvec.apps.predict import Predictor
     check_out_dir(out)
     pred = Predictor(model)
@@ -772,7 +773,7 @@ def repair(images, out, letter, model, force, refine_steps, passes):
     For each IMAGE writes OUT/<stem>.svg, OUT/<stem>.json (image pixel coordinates) and
     OUT/<stem>.compare.png; with one IMAGE, -o may name the SVG itself (fixed.svg: then
     fixed.json and fixed.compare.png beside it)."""
-    from glyphvec.apps.query import repair_image
+    from glyphvec.apps.repair import repair_image
     from glyphvec.errors import GlyphvecError
     from glyphvec.apps.predict import Predictor
     stem = None

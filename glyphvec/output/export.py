@@ -159,3 +159,20 @@ def write_json(path, obj) -> None:
 
 def font_stem(path) -> str:
     return Path(path).stem
+
+
+# -- file names ----------------------------------------------------------------------
+_RESERVED = {"CON", "PRN", "AUX", "NUL", *(f"COM{i}" for i in range(1, 10)),
+             *(f"LPT{i}" for i in range(1, 10))}
+
+
+def safe_stem(stem: str) -> str:
+    """An output name from a font's file stem: no path separators or control characters,
+    no leading dot, and not a name Windows reserves (``CON``, ``NUL``, ``COM1``...)."""
+    out = "".join("_" if (c in '/\\:*?"<>|' or ord(c) < 32) else c for c in stem).strip(" .")
+    out = out or "font"
+    return f"_{out}" if out.split(".")[0].upper() in _RESERVED else out
+
+
+def char_file(ch: str) -> str:
+    return ch if ch.isascii() and ch.isalnum() else f"U+{ord(ch):04X}"
