@@ -5,6 +5,8 @@ a temporary name and renamed into place as a whole.
 """
 from __future__ import annotations
 
+import hashlib
+
 import contextlib
 import os
 import shutil
@@ -84,3 +86,12 @@ def atomic_dir(path, overwrite: bool = False):
     except BaseException:
         shutil.rmtree(tmp, ignore_errors=True)
         raise
+
+
+def sha256_file(path) -> str:
+    """The SHA-256 of a file's bytes, read in 1 MiB pieces."""
+    h = hashlib.sha256()
+    with open(path, "rb") as f:
+        for chunk in iter(lambda: f.read(1 << 20), b""):
+            h.update(chunk)
+    return h.hexdigest()

@@ -504,7 +504,7 @@ def test_dataset_build_interrupted_resumes_only_what_is_missing(tmp_path, monkey
 
 def test_an_ignored_sigint_stays_ignored():
     import signal
-    from glyphvec.model.training import StopSignals
+    from glyphvec.model.signals import StopSignals
     before = signal.signal(signal.SIGINT, signal.SIG_IGN)  # as under nohup
     try:
         s = StopSignals()

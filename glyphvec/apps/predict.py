@@ -24,7 +24,7 @@ class Predictor:
         import torch
         from glyphvec.errors import GlyphvecError
         from glyphvec.model.network import load_weights
-        from glyphvec.model.training import pick_device
+        from glyphvec.model.network import pick_device
         path = Path(model_path) if model_path else DEFAULT_MODEL
         if not path.exists():
             raise GlyphvecError("model file not found" + (
@@ -45,8 +45,8 @@ class Predictor:
         """How an output names the model that made it: the file's name and SHA-256 (not
         where it lies on this machine)."""
         if not hasattr(self, "_sha256"):
-            import hashlib
-            self._sha256 = hashlib.sha256(self.path.read_bytes()).hexdigest()
+            from glyphvec.files import sha256_file
+            self._sha256 = sha256_file(self.path)
         return {"model": self.path.name, "model_sha256": self._sha256}
 
     def has(self, ch: str) -> bool:

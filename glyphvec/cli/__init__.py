@@ -294,7 +294,7 @@ def _resumed_init(saved: dict, default: Path) -> str:
     model when the run started from a file with its SHA-256, else an error that asks for
     --init (the run records the file's name and hash, not where it lay)."""
     from glyphvec.errors import GlyphvecError
-    from glyphvec.model.training import _sha256
+    from glyphvec.files import sha256_file as _sha256
     name, digest = saved.get("init"), saved.get("init_sha256")
     if digest is not None and default.is_file() and _sha256(default) == digest:
         return str(default)
@@ -435,9 +435,9 @@ def model():
 def model_combine(predictor, classifier, out, force):
     """One model file: the predictor of PREDICTOR with the letter classifier of CLASSIFIER."""
     from glyphvec.errors import GlyphvecError
-    from glyphvec.model.classifier import combine
+    from glyphvec.model.network import combine
     from glyphvec.model.network import load_weights, save_weights
-    from glyphvec.model.training import _sha256
+    from glyphvec.files import sha256_file as _sha256
     if out.exists() and not force:
         raise GlyphvecError("exists; pass --force to overwrite", out)
     p, c = load_weights(predictor), load_weights(classifier)

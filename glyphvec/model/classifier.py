@@ -16,7 +16,6 @@ from __future__ import annotations
 import json
 import math
 import sys
-import time
 from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 
@@ -24,7 +23,12 @@ import numpy as np
 import torch
 import torch.nn.functional as F
 
+from glyphvec.errors import GlyphvecError
+from glyphvec.files import atomic_write_text, sha256_file
+from glyphvec.model.checkpoint import prepare_run_dir, save_checkpoint, start_or_resume
 from glyphvec.model.dataset import GlyphData
+from glyphvec.model.loop import Sampler, Schedule, mix_seed, run_loop
+from glyphvec.model.network import GlyphNet, load_weights
 
 SIDE = 64  # the classifiers' working resolution
 
@@ -52,12 +56,11 @@ class ClassifierTrainConfig:
         """As a run records it (config.json): no machine paths.  The dataset by its folder's
         name, the --init model by its file name and SHA-256 (a resume finds it again from
         that, or is given --init); the run folder is where the file lies."""
-        from glyphvec.model.training import _sha256
         d = asdict(self)
         d["data"] = Path(self.data).name
         del d["out"]
         d["init"] = Path(self.init).name
-        d["init_sha256"] = _sha256(Path(self.init)) if Path(self.init).is_file() else None
+        d["init_sha256"] = sha256_file(Path(self.init)) if Path(self.init).is_file() else None
         return d
 
 
@@ -152,8 +155,6 @@ def accuracy(body, rasters: np.ndarray, letters: np.ndarray, batch: int = 512) -
 
 def build_model(cfg: ClassifierTrainConfig):
     """The --init model with a fresh classifier of ``cfg.arch``; all else frozen."""
-    from glyphvec.errors import GlyphvecError
-    from glyphvec.model.network import GlyphNet, load_weights
     if not Path(cfg.init).is_file():
         raise GlyphvecError("the --init model is not there (on --resume, pass --init with "
                             "where its file is now)", cfg.init)
@@ -170,9 +171,6 @@ def build_model(cfg: ClassifierTrainConfig):
 
 def train_classifier(cfg: ClassifierTrainConfig, resume: bool = False,
                      progress: bool = True) -> dict:
-    from glyphvec.files import atomic_write_text
-    from glyphvec.model.training import (Sampler, StopSignals, append_log, plot_log, prepare_run_dir,
-                        save_checkpoint, start_or_resume)
     if cfg.threads:
         from glyphvec.geometry.fields import set_threads
         set_threads(cfg.threads)
@@ -180,17 +178,17 @@ def train_classifier(cfg: ClassifierTrainConfig, resume: bool = False,
     run = Path(cfg.out)
     data = GlyphData(Path(cfg.data), "train")
     if len(data) == 0:
-        raise ValueError(f"{cfg.data}: no training glyphs")
+        raise GlyphvecError("no training glyphs", cfg.data)
     model = build_model(cfg)
     if data.alphabet != model.cfg.alphabet:
-        raise ValueError(f"{cfg.data}: dataset alphabet {data.alphabet!r} differs from the "
-                         f"model's {model.cfg.alphabet!r}")
+        raise GlyphvecError(f"dataset alphabet {data.alphabet!r} differs from the model's "
+                            f"{model.cfg.alphabet!r}", cfg.data)
     if int(data.meta["res"]) != model.cfg.res:
-        raise ValueError(f"{cfg.data}: rasters of {data.meta['res']}², the model takes "
-                         f"{model.cfg.res}²")
+        raise GlyphvecError(f"rasters of {data.meta['res']}², the model takes "
+                            f"{model.cfg.res}²", cfg.data)
     body = model.classifier.body if hasattr(model.classifier, "body") else None
     if body is None:
-        raise ValueError(f"classifier {cfg.arch!r} cannot be trained on its own; use 'res'")
+        raise GlyphvecError(f"classifier {cfg.arch!r} cannot be trained on its own; use 'res'")
     params = [p for p in model.parameters() if p.requires_grad]
     opt = torch.optim.AdamW(params, lr=cfg.lr, weight_decay=cfg.weight_decay)
     tr_x, tr_y = load_split(data)
@@ -202,73 +200,34 @@ def train_classifier(cfg: ClassifierTrainConfig, resume: bool = False,
     print(f"glyphvec train-classifier: {len(tr_x)} train / {len(va_x)} val glyphs, "
           f"{sum(p.numel() for p in params)} parameters trained, from step {step}",
           file=sys.stderr, flush=True)
-    from tqdm import tqdm
-    bar = tqdm(total=cfg.steps, initial=step, desc="train-classifier", unit="step",
-               file=sys.stderr, disable=not progress, dynamic_ncols=True)
-    t0 = time.time()
     model.eval()  # the frozen predictor stays in eval mode; only the classifier trains
     model.classifier.train()
-    stop = StopSignals()
-    try:
-        while step < cfg.steps and not stop.now:
-            if cfg.time_limit_min and time.time() - t0 > 60 * cfg.time_limit_min:
-                tqdm.write(f"time limit of {cfg.time_limit_min:g} min reached at step "
-                           f"{step}; --resume continues", file=sys.stderr)
-                break
-            for g in opt.param_groups:
-                g["lr"] = lr_at(cfg, step)
-            idx = sampler.next()
-            x = torch.from_numpy(tr_x[idx]).float()[:, None] / 255
-            y = torch.from_numpy(tr_y[idx])
-            if cfg.augment:
-                gen = torch.Generator().manual_seed(cfg.seed * 1000003 + step)
-                x = augment(x, gen)
-            logits = body(x)
-            loss = F.cross_entropy(logits, y, label_smoothing=cfg.label_smoothing)
-            opt.zero_grad(set_to_none=True)
-            loss.backward()
-            opt.step()
-            step += 1
-            bar.update(1)
-            bar.set_postfix(loss=f"{loss.item():.4g}")
-            row = {"step": step, "time_s": round(time.time() - t0, 2), "loss": loss.item(),
-                   "classify": loss.item(),
-                   "accuracy": (logits.argmax(1) == y).float().mean().item()}
-            if step % cfg.val_every == 0 or step == cfg.steps:
-                row["val_accuracy"] = accuracy(body, va_x, va_y)
-                best["last_val_accuracy"] = row["val_accuracy"]
-                tqdm.write(f"step {step}: val accuracy {row['val_accuracy']:.4f}",
-                           file=sys.stderr)
-            if step % 10 == 0 or "val_accuracy" in row:
-                append_log(run, row)
-            if step % cfg.ckpt_every == 0:
-                save_checkpoint(run, model, opt, step, sampler, cfg, best)
-                plot_log(run)
-        # only between steps: a second Ctrl-C or an error keeps the last checkpoint
-        save_checkpoint(run, model, opt, step, sampler, cfg, best)
-        plot_log(run)
-    finally:
-        bar.close()
-        stop.restore()
-    return {"step": step, "wall_s": time.time() - t0, **best}
+
+    def train_step(step: int) -> dict:
+        for g in opt.param_groups:
+            g["lr"] = lr_at(cfg, step)
+        idx = sampler.next()
+        x = torch.from_numpy(tr_x[idx]).float()[:, None] / 255
+        y = torch.from_numpy(tr_y[idx])
+        if cfg.augment:
+            x = augment(x, torch.Generator().manual_seed(mix_seed(cfg.seed, step)))
+        logits = body(x)
+        loss = F.cross_entropy(logits, y, label_smoothing=cfg.label_smoothing)
+        opt.zero_grad(set_to_none=True)
+        loss.backward()
+        opt.step()
+        return {"loss": loss.item(), "classify": loss.item(),
+                "accuracy": (logits.argmax(1) == y).float().mean().item()}
+
+    def validation(step: int, best: dict) -> tuple[dict, str | None]:
+        acc = accuracy(body, va_x, va_y)
+        best["last_val_accuracy"] = acc
+        return {"val_accuracy": acc}, f"step {step}: val accuracy {acc:.4f}"
+
+    return run_loop(run, Schedule(cfg.steps, cfg.val_every, cfg.ckpt_every,
+                                  cfg.time_limit_min), step, best,
+                    train_step=train_step, validate=validation,
+                    checkpoint=lambda s, b: save_checkpoint(run, model, opt, s, sampler, cfg, b),
+                    desc="train-classifier", progress=progress)
 
 
-def combine(predictor, classifier):
-    """A model with the predictor (encoder, heads, templates) of ``predictor`` and the
-    letter classifier of ``classifier`` (both GlyphNet); they must share alphabet and
-    raster size."""
-    from glyphvec.model.network import GlyphNet
-    if classifier.classifier is None:
-        raise ValueError("the classifier model has no letter classifier")
-    for key in ("alphabet", "res"):
-        a, b = getattr(predictor.cfg, key), getattr(classifier.cfg, key)
-        if a != b:
-            raise ValueError(f"the two models differ in {key} ({a!r} and {b!r})")
-    mc = replace(predictor.cfg, classifier=True,
-                 classifier_arch=classifier.cfg.classifier_arch)
-    out = GlyphNet(mc)
-    state = {k: v for k, v in predictor.state_dict().items() if not k.startswith("classifier.")}
-    state.update({k: v for k, v in classifier.state_dict().items()
-                  if k.startswith("classifier.")})
-    out.load_state_dict(state)
-    return out.eval()

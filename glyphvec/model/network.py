@@ -14,13 +14,14 @@ from __future__ import annotations
 
 import json
 import string
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 
 import numpy as np
 import torch
 import torch.nn as nn
 import torch.nn.functional as F
 
+from glyphvec.errors import GlyphvecError
 from glyphvec.geometry.curves import segments_from_points
 from glyphvec.geometry.frame import PLACEMENT
 
@@ -239,7 +240,6 @@ def load_weights(path, device="cpu") -> GlyphNet:
     """Load a model from safetensors (never executes code from the file)."""
     from safetensors import safe_open
     from safetensors.torch import load_file
-    from glyphvec.errors import GlyphvecError
     try:
         with safe_open(str(path), framework="pt") as f:
             meta = f.metadata() or {}
@@ -255,3 +255,33 @@ def load_weights(path, device="cpu") -> GlyphNet:
     model = GlyphNet(cfg)
     model.load_state_dict(state)  # the file's templates (buffers) win over glyphvec/data/templates/
     return model.to(device).eval()
+
+
+def pick_device(name: str = "auto") -> torch.device:
+    """``auto``: CUDA when available, else CPU; ``cpu``/``cuda``/``cuda:1`` force it."""
+    if name == "auto":
+        return torch.device("cuda" if torch.cuda.is_available() else "cpu")
+    dev = torch.device(name)
+    if dev.type == "cuda" and not torch.cuda.is_available():
+        raise GlyphvecError(f"--device {name}: CUDA is not available on this machine")
+    return dev
+
+
+def combine(predictor, classifier):
+    """A model with the predictor (encoder, heads, templates) of ``predictor`` and the
+    letter classifier of ``classifier`` (both GlyphNet); they must share alphabet and
+    raster size."""
+    if classifier.classifier is None:
+        raise GlyphvecError("the classifier model has no letter classifier")
+    for key in ("alphabet", "res"):
+        a, b = getattr(predictor.cfg, key), getattr(classifier.cfg, key)
+        if a != b:
+            raise GlyphvecError(f"the two models differ in {key} ({a!r} and {b!r})")
+    mc = replace(predictor.cfg, classifier=True,
+                 classifier_arch=classifier.cfg.classifier_arch)
+    out = GlyphNet(mc)
+    state = {k: v for k, v in predictor.state_dict().items() if not k.startswith("classifier.")}
+    state.update({k: v for k, v in classifier.state_dict().items()
+                  if k.startswith("classifier.")})
+    out.load_state_dict(state)
+    return out.eval()
