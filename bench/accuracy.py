@@ -6,7 +6,7 @@
 Methods, in one process: glyphvec network only, refined (default steps), adaptive at each
 ``--tolerances`` PX; potrace 1.16 (the Debian package, as a subprocess) on the thresholded
 128² raster and on a 4× upsampled grey raster (bicubic, thresholded by potrace at 0.5).
-Per method: mean Chamfer px and IoU (DESIGN.md §3), segments per glyph (potrace: its
+Per method: mean Chamfer px and IoU (docs/design.md, Metric), segments per glyph (potrace: its
 cubic and straight segments; glyphvec: quadratic curves), ms per glyph (glyphvec: model
 loaded, per font batch / glyphs; potrace: subprocess wall time, start-up included).
 Writes the markdown table and ``docs/accuracy.png`` (error against segments per glyph).
@@ -161,7 +161,7 @@ def main():
     cmd = "python bench/accuracy.py " + " ".join(sys.argv[1:])
     lines = ["# Accuracy: glyphvec against potrace", "",
              f"Command: `{cmd}`", "",
-             f"{n} glyphs from {len(items)} faces; metric of DESIGN.md §3 at 128²; "
+             f"{n} glyphs from {len(items)} faces; metric of docs/design.md, Metric at 128²; "
              f"{time.time() - t_start:.0f} s in all. Machine: this project's 2-core CPU.", "",
              "| method | Chamfer px (mean) | median | IoU | segments / glyph | ms / glyph |",
              "| --- | --- | --- | --- | --- | --- |"]

@@ -8,7 +8,7 @@ Held-out glyphs are rendered on the 128² canvas and corrupted four ways (seeded
 ``erase`` (a disk removing ~15% of the ink), ``noise`` (salt and pepper on 6% of pixels),
 ``blur`` (Gaussian, radius 2 px), ``cut`` (a 5 px background band across the glyph).
 Each method sees the corrupted raster in the clean glyph's canvas frame and is scored
-against the *clean* outline with the metric of DESIGN.md §3: glyphvec repair (network,
+against the *clean* outline with the metric of docs/design.md, Metric: glyphvec repair (network,
 then robust refinement against the image's edge, ``trace.blur_target``, with the
 network's ink put in where the image's is missing, ``trace.fill_gaps``, in passes), the
 network alone, and potrace on the thresholded raster.
@@ -140,7 +140,7 @@ def main():
     lines = ["# Repair: damaged glyph images", "", f"Command: `{cmd}`", "",
              f"{len(err[('potrace', 'clean')])} glyphs × {len(KINDS)} conditions, "
              f"{time.time() - t0:.0f} s on this project's 2-core CPU. Mean Chamfer px against "
-             "the clean outline (DESIGN.md §3); potrace: glyphs where it found no contour are "
+             "the clean outline (docs/design.md, Metric); potrace: glyphs where it found no contour are "
              "left out of its mean.", "",
              "| method | " + " | ".join(KINDS) + " | worst corrupted / clean |",
              "| --- |" + " --- |" * (len(KINDS) + 1)]

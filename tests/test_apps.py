@@ -375,7 +375,7 @@ def test_repair_keeps_the_prior_across_a_cut_instead_of_pinching_to_its_rims():
 
 def test_repair_command_defaults_are_the_library_defaults():
     from glyphvec.apps import repair as apps
-    from glyphvec.cli import repair
+    from glyphvec.cli.library import repair
     d = {p.name: p.default for p in repair.params}
     assert d["passes"] == apps.REPAIR_PASSES and d["refine_steps"] == apps.REPAIR_STEPS
 

@@ -1,5 +1,7 @@
 import numpy as np
 import pytest
+
+from glyphvec.errors import GlyphvecError
 from fontTools.pens.areaPen import AreaPen
 
 from conftest import real_fonts
@@ -140,9 +142,9 @@ def test_freetype_fallback_matches_fonttools(quad_font, monkeypatch):
 
 def test_parse_location_errors():
     assert parse_location("wght=700,wdth=100") == {"wght": 700.0, "wdth": 100.0}
-    with pytest.raises(ValueError):
+    with pytest.raises(GlyphvecError):
         parse_location("wght")
-    with pytest.raises(ValueError):
+    with pytest.raises(GlyphvecError):
         parse_location("wght=bold")
 
 

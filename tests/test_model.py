@@ -1,4 +1,6 @@
 import pytest
+
+from glyphvec.errors import GlyphvecError
 import torch
 
 from glyphvec.model.network import GlyphNet, ModelConfig, load_weights, n_params, save_weights
@@ -42,7 +44,7 @@ def test_letter_classifier_sees_only_the_image():
     assert torch.allclose(p.sum(1), torch.ones(2)) and (p >= 0).all()
     plain = GlyphNet(ModelConfig(widths=(8, 16), blocks=(1, 1), classifier=False))
     assert "letter_logits" not in plain(x, torch.tensor([0, 1]), classify=True)
-    with pytest.raises(ValueError):
+    with pytest.raises(GlyphvecError):
         plain.recognise(x)
 
 

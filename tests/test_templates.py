@@ -3,6 +3,8 @@ import string
 import numpy as np
 import pytest
 
+from glyphvec.errors import GlyphvecError
+
 from glyphvec.inputs.fonts import FontSource
 from glyphvec.inputs.canvas import place
 from glyphvec.model.templates import (fit_template, letter_templates, load_templates,
@@ -31,7 +33,7 @@ def test_fit_any_character_and_topology(quad_font, box_font):
     _, box = place(FontSource(box_font).glyph("A").outline)
     tb = fit_template(box, (4,), "box", "A", {})
     assert template_error(tb, box) * 128 < 0.05
-    with pytest.raises(ValueError, match="contours"):
+    with pytest.raises(GlyphvecError, match="contours"):
         fit_template(box, (4, 4), "x", "A", {})
 
 

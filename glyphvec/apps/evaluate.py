@@ -1,4 +1,4 @@
-"""``glyphvec eval``: the DESIGN.md §3 metric over fonts, per glyph, per font, mean."""
+"""``glyphvec eval``: the docs/design.md, Metric metric over fonts, per glyph, per font, mean."""
 from __future__ import annotations
 
 import time

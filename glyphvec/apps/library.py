@@ -63,7 +63,7 @@ class Library:
         gathered and joined to the arrays by ``flush`` (saving flushes), so building a
         large index does not copy the arrays once per face."""
         if self.vectors.shape[1] not in (0, dim):
-            raise ValueError(f"index has {self.vectors.shape[1]} numbers per glyph, the model "
+            raise GlyphvecError(f"index has {self.vectors.shape[1]} numbers per glyph, the model "
                              f"{dim}: build a new index for this model")
         k = len(self.faces)
         self.faces.append(face)
@@ -132,7 +132,7 @@ class Library:
             return []
         q = np.asarray(query, np.float32).reshape(-1)
         if len(q) != mat.shape[1]:
-            raise ValueError(f"query has {len(q) // 4} curves, the index's {char!r} "
+            raise GlyphvecError(f"query has {len(q) // 4} curves, the index's {char!r} "
                              f"{mat.shape[1] // 4}")
         diff = mat - q
         d = np.sqrt(np.einsum("ij,ij->i", diff, diff, dtype=np.float64))
@@ -260,3 +260,25 @@ def build_index(paths, out: Path, model=None, device="auto", letters=None, add=F
     if partial.exists():
         partial.unlink()
     return {"faces": len(items), "glyphs": n_glyphs, "total": len(lib), "failed": failed}
+
+
+def neighbour_sheet(pred, lib, q, hits, out) -> None:
+    """A contact sheet PNG: the query's curves, then each hit's, over their rasters."""
+    from glyphvec.geometry.curves import CurveSet
+    from glyphvec.output.preview import tile_sheet
+    from glyphvec.inputs.canvas import sample_glyph
+    tiles = [pred.curves([q.raster], [q.char], [q.transform])[0]]
+    rasters, labels = [q.raster], [f"query {q.label}"[:28]]
+    for row, dist in hits:
+        info = lib.describe(row)
+        ras = None
+        try:
+            from glyphvec.inputs.fonts import FontSource
+            ras = sample_glyph(FontSource(info["file"], info["face_index"]).glyph(
+                info["character"])).raster
+        except Exception:  # a font that has moved since it was indexed: curves only
+            pass
+        tiles.append(CurveSet(lib.points(row), pred.topologies[info["character"]]))
+        rasters.append(ras)
+        labels.append(f"{dist:.3f} {info['family']} {info['style']}"[:28])
+    tile_sheet(tiles, out, tile=160, cols=min(len(tiles), 8), labels=labels, rasters=rasters)

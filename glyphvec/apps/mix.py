@@ -26,7 +26,7 @@ def warp_outline(outline: Outline, src_pts: np.ndarray, dst_pts: np.ndarray, top
                  eps: float = 1e-6) -> Outline:
     """Move every point of ``outline`` (canvas) by the inverse-squared-distance-weighted
     displacement of corresponding samples on the curves ``src_pts`` → ``dst_pts``
-    (DESIGN.md §4: the paper's style/structure mixing)."""
+    (the paper's style/structure mixing)."""
     a = _samples(src_pts, topology)
     b = _samples(dst_pts, topology)
     disp = b - a

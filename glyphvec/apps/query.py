@@ -10,7 +10,8 @@ import numpy as np
 
 from glyphvec.geometry.curves import CurveSet
 from glyphvec.errors import GlyphvecError
-from glyphvec.inputs.fonts import FONT_SUFFIXES, FontSource
+from glyphvec.constants import FONT_SUFFIXES
+from glyphvec.inputs.fonts import FontSource
 from glyphvec.inputs.images import load_image
 from glyphvec.geometry.outline import Outline
 from glyphvec.inputs.canvas import sample_glyph

@@ -24,6 +24,7 @@ from dataclasses import dataclass
 import numpy as np
 import torch
 
+from glyphvec.constants import RES
 from glyphvec.geometry.curves import CurveSet, segments_from_points
 from glyphvec.geometry.fields import closest, distance_field
 from glyphvec.geometry.outline import sample_segments
@@ -109,7 +110,7 @@ def refine_points(points, nxt, mask, outlines, cfg: RefineConfig | None = None,
             w = w / w.sum((1, 2), keepdim=True).clamp(min=1e-12)
         d_pt = distance_field(tseg, cp.reshape(B, C * K, 2), valid=tvalid).reshape(B, C, K)
         if cfg.robust_px > 0:
-            cap = cfg.robust_px / 128.0
+            cap = cfg.robust_px / RES
             d_tp, d_pt = torch.clamp(d_tp, max=cap), torch.clamp(d_pt, max=cap)
         if cfg.power == 2:
             loss = (d_tp ** 2).mean(1) + (w * d_pt ** 2).sum((1, 2))
@@ -132,7 +133,7 @@ def refine_points(points, nxt, mask, outlines, cfg: RefineConfig | None = None,
 
 #: A glyph whose refined loss (≈ the two directional mean distances, canvas units) is above
 #: this is refined again from its template, and the better of the two kept.
-RETRY_LOSS = 0.75 / 128
+RETRY_LOSS = 0.75 / RES
 
 
 def refine(curves: list[CurveSet], outlines, cfg: RefineConfig | None = None,
@@ -191,7 +192,7 @@ def _on_box(points: np.ndarray, outline) -> np.ndarray:
     return ((flat - lo) * s + [x0, y0]).reshape(points.shape)
 
 
-def curve_errors(cs: CurveSet, truth, res: int = 128, samples: int = 32,
+def curve_errors(cs: CurveSet, truth, res: int = RES, samples: int = 32,
                  truth_samples: int = 2000) -> tuple[np.ndarray, np.ndarray]:
     """Per curve: its local error in pixels at ``res`` and the ``t`` where it is worst.
 

@@ -6,6 +6,7 @@ from pathlib import Path
 
 import numpy as np
 
+from glyphvec.constants import RES
 from glyphvec.apps.query import load_query
 from glyphvec.errors import GlyphvecError
 from glyphvec.geometry.curves import CurveSet
@@ -67,7 +68,7 @@ def repair_batch(pred, rasters, transforms, chars, fulls=None, steps: int = REPA
         else:
             ink = np.asarray(full, np.float32)
         edge, level = blur_target(ink)
-        edges.append((edge, level, transform, 1.0 / (128 * abs(transform.sx))))
+        edges.append((edge, level, transform, 1.0 / (RES * abs(transform.sx))))
 
     plain = {}  # per glyph: the contour of its edge image as it is
 
@@ -76,7 +77,7 @@ def repair_batch(pred, rasters, transforms, chars, fulls=None, steps: int = REPA
         filled = fill_gaps(edge, level, coverage_on(cs.outline(), transform, *edge.shape), px)
         if filled is edge and k in plain:  # no gap: the contour as before
             return plain[k]
-        o = iso_outline(filled, transform, level, min_area=REPAIR_SPECK_PX2 / 128 ** 2)
+        o = iso_outline(filled, transform, level, min_area=REPAIR_SPECK_PX2 / RES ** 2)
         if filled is edge:
             plain[k] = o
         return o

@@ -6,14 +6,17 @@ image's own pixel coordinates.  Every file is written under a temporary name and
 """
 from __future__ import annotations
 
+from dataclasses import dataclass
 from pathlib import Path
 
 from glyphvec.errors import GlyphvecError
 from glyphvec.apps.refine import refined
 from glyphvec.output.export import (build_ufo, char_file, glyph_svg, safe_stem, write_json,
                                      write_svg, write_ufo)
-from glyphvec.inputs.fonts import FONT_SUFFIXES, FontSource
-from glyphvec.inputs.images import IMAGE_SUFFIXES, load_image
+from glyphvec.constants import FONT_SUFFIXES
+from glyphvec.inputs.fonts import FontSource
+from glyphvec.constants import IMAGE_SUFFIXES
+from glyphvec.inputs.images import load_image
 from glyphvec.inputs.canvas import sample_glyph
 
 
@@ -136,15 +139,32 @@ def classify_inputs(paths) -> list[tuple[str, Path]]:
     return out
 
 
+@dataclass(frozen=True)
+class VectorizeOptions:
+    """What ``glyphvec vectorize`` was asked for, the same for every input of a batch."""
+    out: Path
+    letters: str | None = None  # characters of a font (None: all the model has)
+    letter: str | None = None  # the letter of an image input (None: recognised)
+    model: Path | None = None  # None: the shipped model
+    device: str = "auto"
+    font_number: int = 0
+    location: dict | None = None  # a variable font's instance
+    invert: bool | None = None  # image polarity (None: detected)
+    force: bool = False
+    refine_steps: int | None = None  # None: the default; 0: the network's curves
+    max_error: float | None = None  # px at 128²: split curves until each is within it
+    formats: tuple = DEFAULT_FORMATS
+
+
 _worker: dict = {}
 
 
-def _init(opts, worker: bool = True):
+def _init(opts: VectorizeOptions, worker: bool = True):
     from glyphvec.apps.predict import Predictor
     if worker:  # one thread per worker process; the main process keeps torch's default
         from glyphvec.geometry.fields import set_threads
         set_threads(1)
-    _worker["pred"] = Predictor(opts["model"], opts["device"])
+    _worker["pred"] = Predictor(opts.model, opts.device)
     _worker["opts"] = opts
 
 
@@ -153,22 +173,20 @@ def _one(item):
     pred, o = _worker["pred"], _worker["opts"]
     try:
         if kind == "font":
-            r = vectorize_font(pred, path, Path(o["out"]), o["letters"] or pred.alphabet,
-                               o["force"], o["font_number"], o["location"] or None,
-                               refine_steps=o.get("refine_steps"),
-                               max_error=o.get("max_error"),
-                               formats=o.get("formats", DEFAULT_FORMATS))
+            r = vectorize_font(pred, path, Path(o.out), o.letters or pred.alphabet, o.force,
+                               o.font_number, o.location or None,
+                               refine_steps=o.refine_steps, max_error=o.max_error,
+                               formats=o.formats)
         else:
-            r = vectorize_image(pred, path, Path(o["out"]), o["letter"], o["force"],
-                                o["invert"], refine_steps=o.get("refine_steps"),
-                                max_error=o.get("max_error"),
-                                formats=o.get("formats", DEFAULT_FORMATS))
+            r = vectorize_image(pred, path, Path(o.out), o.letter, o.force, o.invert,
+                                refine_steps=o.refine_steps, max_error=o.max_error,
+                                formats=o.formats)
         return path, r, None
     except GlyphvecError as e:
         return path, None, str(e)
 
 
-def run_batch(items, opts: dict, jobs: int = 1):
+def run_batch(items, opts: VectorizeOptions, jobs: int = 1):
     """Yield (path, result, error) for every input; a failure does not stop the others.
 
     The model is loaded once per process (before any input is read, so a missing model

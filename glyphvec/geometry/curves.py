@@ -1,4 +1,4 @@
-"""CurveSet: closed loops of quadratic Béziers sharing endpoints (DESIGN.md §2).
+"""CurveSet: closed loops of quadratic Béziers sharing endpoints (docs/design.md, Contracts).
 
 A loop of ``n`` curves has ``2n`` free points: for curve ``i`` its on-curve start ``P_i``
 and its control ``Q_i``; its end is ``P_{i+1 mod n}``.  Points are stored as

@@ -33,6 +33,8 @@ import os
 
 import torch
 
+from glyphvec.constants import RES
+
 _TWO_PI_3 = 2.0 * math.pi / 3.0
 
 
@@ -265,7 +267,7 @@ def naive_distance(seg, grid, strokes=None, valid=None):
     return d.min(1).values
 
 
-def outline_field(segments, res: int = 128, dtype=torch.float32, device=None):
+def outline_field(segments, res: int = RES, dtype=torch.float32, device=None):
     """Exact unsigned distance field of an outline on the ``res``² pixel-centre grid.
 
     ``segments``: (N, 3, 2) in canvas units (unit square).  Returns (res, res) in pixels.

@@ -1,4 +1,4 @@
-"""The canvas frame of DESIGN.md §2.
+"""The canvas frame of docs/design.md, Contracts.
 
 The canvas is the unit square, y down; rasters put ``res`` pixels on a side, pixel
 ``(i, j)`` covering ``[j/res, (j+1)/res] x [i/res, (i+1)/res]``.  A glyph is placed by its

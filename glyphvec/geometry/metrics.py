@@ -1,4 +1,4 @@
-"""The metric of DESIGN.md §3 (what ``glyphvec eval`` reports).
+"""The metric of docs/design.md, Metric (what ``glyphvec eval`` reports).
 
 Per glyph, on the canvas (bbox longest side 0.8 × 128 px, centred, placed by the *true*
 outline): sample the true outline (overlaps removed) and the predicted contours evenly by
@@ -13,12 +13,12 @@ from __future__ import annotations
 import numpy as np
 import torch
 
+from glyphvec.constants import RES
 from glyphvec.geometry.fields import distance_field
 from glyphvec.geometry.outline import Outline, sample_segments
 from glyphvec.geometry.raster import coverage
 
 N_SAMPLES = 2000
-RES = 128
 
 
 def _dist_to(segments: np.ndarray, pts: np.ndarray) -> np.ndarray:

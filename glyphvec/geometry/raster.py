@@ -8,8 +8,10 @@ from __future__ import annotations
 import numpy as np
 from fontTools.pens.transformPen import TransformPen
 
+from glyphvec.constants import RES
 
-def rasterize(drawable, res: int = 128) -> np.ndarray:
+
+def rasterize(drawable, res: int = RES) -> np.ndarray:
     """Render anything with ``draw(pen)`` in canvas units to a ``(res, res)`` uint8 array."""
     from fontTools.pens.freetypePen import FreeTypePen
     pen = FreeTypePen(None)
@@ -19,7 +21,7 @@ def rasterize(drawable, res: int = 128) -> np.ndarray:
     return np.frombuffer(buf, dtype=np.uint8).reshape(res, res).copy()
 
 
-def coverage(drawable, res: int = 128) -> np.ndarray:
+def coverage(drawable, res: int = RES) -> np.ndarray:
     """Filled area per pixel in [0, 1] (float32)."""
     return rasterize(drawable, res).astype(np.float32) / 255.0
 

@@ -10,12 +10,13 @@ from __future__ import annotations
 
 import numpy as np
 
+from glyphvec.constants import RES
 from glyphvec.geometry.frame import Transform
 from glyphvec.geometry.outline import Outline
 
 
 def iso_outline(ink: np.ndarray, transform: Transform, level: float = 0.5,
-                min_step: float = 0.25 / 128, min_area: float = 0.0) -> Outline:
+                min_step: float = 0.25 / RES, min_area: float = 0.0) -> Outline:
     """Closed polylines where ``ink`` (H, W) crosses ``level``, mapped by ``transform``
     (image pixels → canvas); vertices closer than ``min_step`` canvas units are merged and
     contours enclosing less than ``min_area`` (canvas units²) dropped (specks, like
@@ -83,7 +84,7 @@ def deblur(ink: np.ndarray, sigmas, iters: int = DEBLUR_ITERS) -> np.ndarray:
     full): the blur undone as far as the image allows, so that edges are steep again and
     strokes the blur dimmed regain their full ink."""
     import torch
-    from glyphvec.model.augment import gaussian
+    from glyphvec.geometry.blur import gaussian
     sigmas = list(np.atleast_1d(np.asarray(sigmas, np.float64)))
     d = torch.tensor(np.asarray(ink, np.float32)).clamp(1e-4, 1.0)[None].repeat(
         len(sigmas), 1, 1)
@@ -109,7 +110,7 @@ def blur_target(ink: np.ndarray) -> tuple[np.ndarray, float]:
     if s0 <= 0:
         return ink, 0.5
     import torch
-    from glyphvec.model.augment import gaussian
+    from glyphvec.geometry.blur import gaussian
     h, w = ink.shape
     from glyphvec.geometry.raster import coverage_on
     px = Transform(1.0, 1.0, 0.0, 0.0)  # contours in image pixels: rendered as they are

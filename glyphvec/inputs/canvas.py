@@ -1,10 +1,11 @@
-"""A glyph placed on the canvas: raster, frame and exact target field (DESIGN.md §1)."""
+"""A glyph placed on the canvas: raster, frame and exact target field (docs/design.md, The data path)."""
 from __future__ import annotations
 
 from dataclasses import dataclass
 
 import numpy as np
 
+from glyphvec.constants import RES
 from glyphvec.inputs.fonts import Glyph
 from glyphvec.geometry.frame import Transform, frame_for_bounds
 from glyphvec.geometry.outline import Outline
@@ -30,7 +31,7 @@ def place(outline_src: Outline, y_up: bool = True) -> tuple[Transform, Outline]:
     return t, outline_src.transformed(t)
 
 
-def sample_glyph(glyph: Glyph, res: int = 128, field: bool = False,
+def sample_glyph(glyph: Glyph, res: int = RES, field: bool = False,
                  field_res: int | None = None) -> GlyphSample:
     t, oc = place(glyph.outline)
     s = GlyphSample(glyph.char, rasterize(oc, res), t, oc, glyph.advance)

@@ -26,7 +26,8 @@ from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
 
-FONT_SUFFIXES = (".ttf", ".otf", ".ttc", ".otc", ".woff", ".woff2", ".pfb", ".pfa")
+from glyphvec.constants import FONT_SUFFIXES
+
 
 
 @dataclass(frozen=True)

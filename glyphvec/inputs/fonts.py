@@ -6,7 +6,7 @@ Formats: TTF, OTF (CFF and CFF2), TTC/OTC (``font_number``), WOFF/WOFF2, variabl
 glyph that FreeType can (some Type 1 and damaged TrueType files), FreeType's own outline
 decomposition (``Outline.decompose``) is the fallback.
 
-Per glyph, in this order (each a pen in the chain, see DESIGN.md §1):
+Per glyph, in this order (each a pen in the chain, see docs/design.md, The data path):
 
 1. look the character up in the cmap by code point (Type 1 has no cmap: FreeType's
    Unicode charmap, which it synthesises for Type 1, gives the glyph);
@@ -22,13 +22,13 @@ import math
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from glyphvec.errors import FontError, GlyphError
+from glyphvec.constants import FONT_SUFFIXES
+from glyphvec.errors import FontError, GlyphError, GlyphvecError
 from glyphvec.geometry.outline import Outline, QuadSegmentPen
 
 #: cu2qu tolerance, as a fraction of the em (issue: ≤ 1/1000 em).
 CU2QU_TOLERANCE_EM = 1.0 / 1000
 
-FONT_SUFFIXES = (".ttf", ".otf", ".ttc", ".otc", ".woff", ".woff2", ".pfb", ".pfa")
 TYPE1_SUFFIXES = (".pfb", ".pfa")
 
 
@@ -71,11 +71,11 @@ def parse_location(text: str | None) -> dict[str, float]:
         tag, sep, val = part.partition("=")
         tag = tag.strip()
         if not sep or not tag or len(tag) > 4:
-            raise ValueError(f"bad location {part!r}: expected TAG=VALUE, e.g. wght=700")
+            raise GlyphvecError(f"bad location {part!r}: expected TAG=VALUE, e.g. wght=700")
         try:
             loc[tag] = float(val)
         except ValueError:
-            raise ValueError(f"bad location {part!r}: {val!r} is not a number") from None
+            raise GlyphvecError(f"bad location {part!r}: {val!r} is not a number") from None
     return loc
 
 

@@ -17,12 +17,12 @@ from pathlib import Path
 
 import numpy as np
 
+from glyphvec.constants import RES
 from glyphvec.errors import ImageError
 from glyphvec.geometry.frame import Transform, frame_for_bounds
 
 #: Larger images are refused before they are decoded (decompression bombs).
 MAX_PIXELS = 50_000_000
-IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg", ".gif", ".webp", ".bmp", ".tif", ".tiff")
 #: Ink level (0..1) that counts as ink when finding the bounding box.
 INK_THRESHOLD = 0.5
 #: Less contrast than this between the background and the darkest ink is no glyph.
@@ -147,7 +147,7 @@ def normalise_ink(ink: np.ndarray, path=None) -> np.ndarray:
     return np.clip((ink - lo) / (1.0 - lo), 0.0, 1.0).astype(np.float32)
 
 
-def load_image(path, res: int = 128, invert: bool | None = None) -> ImageSample:
+def load_image(path, res: int = RES, invert: bool | None = None) -> ImageSample:
     """Read an image, bring its levels to black on white (:func:`normalise_ink`) and place
     its ink on the ``res``² canvas."""
     from PIL import Image

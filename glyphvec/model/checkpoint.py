@@ -124,3 +124,25 @@ def _state_digest(state) -> str:
             h.update(f"V{x!r}".encode())
     walk(state)
     return h.hexdigest()
+
+
+def resumed_settings(out: Path, config_cls, explicit: dict, what: str,
+                     check=None) -> tuple[dict, dict]:
+    """For a resume: the run's saved ``config.json`` and the ``config_cls`` fields to build
+    its config from — the run's own values, except those in ``explicit`` (what the user
+    gave again, e.g. more steps or another learning rate).  ``data``, ``out`` and ``model`` are left to the
+    caller: a run trains in the --out it is given (a copied run folder once trained into
+    the folder its config.json named).  ``check(saved)`` may raise on a bad file."""
+    import dataclasses
+    import json
+    try:
+        saved = json.loads((out / "config.json").read_text())
+        if check is not None:
+            check(saved)
+        names = {f.name for f in dataclasses.fields(config_cls)} - {"model", "data", "out"}
+        kept = {k: v for k, v in saved.items() if k in names}
+    except (ValueError, KeyError, TypeError, AttributeError) as e:
+        raise GlyphvecError(f"not a glyphvec {what} ({str(e)[:80]})",
+                            out / "config.json") from None
+    kept.update(explicit)
+    return saved, kept

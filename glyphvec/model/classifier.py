@@ -169,6 +169,19 @@ def build_model(cfg: ClassifierTrainConfig):
     return model
 
 
+def resumed_init(saved: dict, default: Path) -> str:
+    """The --init model of a classifier run resumed without --init: the shipped default
+    model when the run started from a file with its SHA-256, else an error that asks for
+    --init (the run records the file's name and hash, not where it lay)."""
+    name, digest = saved.get("init"), saved.get("init_sha256")
+    if digest is not None and default.is_file() and sha256_file(default) == digest:
+        return str(default)
+    if name and Path(name).is_absolute() and Path(name).is_file():
+        return name  # a run recorded before config.json dropped machine paths
+    raise GlyphvecError(f"the run started from the --init model {Path(str(name)).name} "
+                        "(not the default model); pass --init with where that file is now")
+
+
 def train_classifier(cfg: ClassifierTrainConfig, resume: bool = False,
                      progress: bool = True) -> dict:
     if cfg.threads:

@@ -20,13 +20,14 @@ from __future__ import annotations
 
 import hashlib
 import json
-import os
 import sys
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
 import numpy as np
 
+from glyphvec.constants import RES
+from glyphvec.errors import GlyphvecError
 from glyphvec.geometry.frame import PLACEMENT
 
 FORMAT = "glyphvec-dataset/1"
@@ -127,7 +128,7 @@ def _outline_sig(outline_canvas) -> int:
 
 def process_face(ref: FaceRef, alphabet: str, res: int, field_res: int):
     """All glyphs of one face: arrays, plus a list of (what, why) skips."""
-    from glyphvec.errors import GlyphvecError
+
     from glyphvec.geometry.fields import outline_field
     from glyphvec.inputs.fonts import FontSource
     from glyphvec.inputs.canvas import sample_glyph
@@ -186,7 +187,7 @@ def _build_shard(args):
     return k, info
 
 
-def build(sources, out: Path, alphabet: str, res: int = 128, field_res: int = 64,
+def build(sources, out: Path, alphabet: str, res: int = RES, field_res: int = 64,
           jobs: int = 1, limit: int | None = None, progress: bool = True) -> dict:
     """Build (or resume) a dataset; returns the summary written to index.json."""
     out = Path(out)
@@ -197,7 +198,7 @@ def build(sources, out: Path, alphabet: str, res: int = 128, field_res: int = 64
     if faces_path.exists():
         saved = json.loads(faces_path.read_text())
         if saved["meta"] != meta:
-            raise ValueError(f"{out}: holds a dataset built with other settings "
+            raise GlyphvecError(f"{out}: holds a dataset built with other settings "
                              f"({saved['meta']}); use another folder")
         refs = saved["faces"]
     else:
@@ -288,14 +289,14 @@ class GlyphData:
         self.path = Path(path)
         idx_file = self.path / "index.json"
         if not idx_file.exists():
-            raise ValueError(f"{self.path}: not a finished dataset (no index.json); "
+            raise GlyphvecError(f"{self.path}: not a finished dataset (no index.json); "
                              f"run glyphvec dataset build again to finish it")
         index = json.loads(idx_file.read_text())
         meta = json.loads((self.path / "faces.json").read_text())
         self.meta = meta["meta"]
         self.faces = meta["faces"]
         if self.meta.get("placement") != PLACEMENT:
-            raise ValueError(f"{self.path}: built with placement {self.meta.get('placement')}, "
+            raise GlyphvecError(f"{self.path}: built with placement {self.meta.get('placement')}, "
                              f"this glyphvec uses {PLACEMENT}")
         self.rows = np.asarray(index[split], dtype=np.int64)
         self.offsets = np.asarray(index["offsets"] + [10 ** 18], dtype=np.int64)
@@ -315,8 +316,3 @@ class GlyphData:
         r = g - int(self.offsets[k])
         sh = self.shards[k]
         return {n: np.asarray(sh[n][r]) for n in sh}
-
-
-if __name__ == "__main__":  # pragma: no cover
-    print(build(sys.argv[2:], Path(sys.argv[1]), "ABCDEFGHIJKLMNOPQRSTUVWXYZ",
-                jobs=int(os.environ.get("JOBS", "2"))))

@@ -1,4 +1,4 @@
-"""Training losses on distance fields (paper §4, DESIGN.md §4).
+"""Training losses on distance fields (paper §4).
 
 All fields here are unsigned distances in canvas units (the unit square), on a square grid
 of ``res``² pixel centres, shaped ``(B, res*res)`` or ``(B, res, res)``.

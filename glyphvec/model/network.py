@@ -13,7 +13,6 @@ config), so a weights file is self-contained.
 from __future__ import annotations
 
 import json
-import string
 from dataclasses import asdict, dataclass, field, replace
 
 import numpy as np
@@ -21,6 +20,7 @@ import torch
 import torch.nn as nn
 import torch.nn.functional as F
 
+from glyphvec.constants import ALPHABET, RES
 from glyphvec.errors import GlyphvecError
 from glyphvec.geometry.curves import segments_from_points
 from glyphvec.geometry.frame import PLACEMENT
@@ -28,8 +28,8 @@ from glyphvec.geometry.frame import PLACEMENT
 
 @dataclass
 class ModelConfig:
-    res: int = 128  # input raster size
-    alphabet: str = string.ascii_uppercase  # one template (and one-hot channel) per character
+    res: int = RES  # input raster size
+    alphabet: str = ALPHABET  # one template (and one-hot channel) per character
     stem: int = 24  # channels of the stride-2 stem convolution
     widths: tuple = (32, 64, 128, 192)  # channels of the residual stages (each stride 2)
     blocks: tuple = (1, 1, 1, 1)  # residual blocks per stage
@@ -132,13 +132,13 @@ def template_tensors(alphabet: str, kind: str, c_max: int, directory=None):
     M = np.zeros((len(alphabet), c_max), bool)
     for i, ch in enumerate(alphabet):
         if ch not in letters:
-            raise ValueError(f"no template for {ch!r}: make one with glyphvec templates fit")
+            raise GlyphvecError(f"no template for {ch!r}: make one with glyphvec templates fit")
         t = letters[ch]
         if kind == "simple":
             t = simple_for(t, allt)
         n = t.topology.n_curves
         if n > c_max:
-            raise ValueError(f"template {t.name} has {n} curves, more than max_curves={c_max}")
+            raise GlyphvecError(f"template {t.name} has {n} curves, more than max_curves={c_max}")
         P[i, :n] = t.curves.points
         nxt, mask = t.topology.padded(c_max)
         N[i], M[i] = nxt, mask
@@ -211,7 +211,7 @@ class GlyphNet(nn.Module):
     def recognise(self, image):
         """(B, 1, R, R) ink in [0, 1] → letter probabilities (B, L)."""
         if self.classifier is None:
-            raise ValueError("this model has no letter classifier; give the letter")
+            raise GlyphvecError("this model has no letter classifier; give the letter")
         return torch.softmax(self.classifier(image), -1)
 
 

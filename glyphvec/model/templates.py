@@ -15,12 +15,13 @@ from pathlib import Path
 
 import numpy as np
 
+from glyphvec.errors import GlyphvecError
 from glyphvec.geometry.curves import CurveSet, Topology
 from glyphvec.geometry.outline import Outline, eval_quad, sample_segments, segment_lengths
 
 FORMAT = "glyphvec-template/1"
 FIRST_LOOP, OTHER_LOOP = 15, 4
-#: Topology by number of loops (DESIGN.md §2): 15 curves on the first loop, 4 on others.
+#: Topology by number of loops (docs/design.md, Contracts): 15 curves on the first loop, 4 on others.
 LOOPS = {"B": 3, **{c: 2 for c in "ADOPQR"}}
 SIMPLE = ("simple-1", "simple-2", "simple-3")
 
@@ -49,13 +50,13 @@ class Template:
     @classmethod
     def from_json(cls, d: dict, where: str = "template") -> "Template":
         if d.get("format") != FORMAT:
-            raise ValueError(f"{where}: not a {FORMAT} file")
+            raise GlyphvecError(f"{where}: not a {FORMAT} file")
         sizes, pts = [], []
         for lp in d["loops"]:
             n = int(lp["curves"])
             p = np.asarray(lp["points"], dtype=np.float64)
             if p.shape != (2 * n, 2) or not np.isfinite(p).all():
-                raise ValueError(f"{where}: loop needs {2 * n} finite points, got {p.shape}")
+                raise GlyphvecError(f"{where}: loop needs {2 * n} finite points, got {p.shape}")
             sizes.append(n)
             pts.append(p.reshape(n, 2, 2))
         cs = CurveSet(np.concatenate(pts, 0), Topology(tuple(sizes)),
@@ -206,7 +207,7 @@ def fit_template(outline_canvas: Outline, topology: tuple[int, ...], name: str,
     """Fit a topology to a glyph outline already placed on the canvas."""
     contours = order_contours(outline_canvas.contours)
     if len(contours) < len(topology):
-        raise ValueError(f"glyph has {len(contours)} contours; topology "
+        raise GlyphvecError(f"glyph has {len(contours)} contours; topology "
                          f"{','.join(map(str, topology))} needs {len(topology)}")
     loops = [fit_loop(c, n) for c, n in zip(contours, topology)]
     cs = CurveSet(np.concatenate(loops, 0), Topology(tuple(topology)), character=character,

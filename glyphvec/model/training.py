@@ -22,6 +22,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
+from glyphvec.constants import RES
 from glyphvec.model import losses
 from glyphvec.model.augment import damage
 from glyphvec.model.dataset import GlyphData
@@ -166,7 +167,7 @@ def validate(model, data: GlyphData, cfg: TrainConfig, grid, res, device, step) 
             t2p = distance_field(s, truth)[0].mean().item()
             ps = torch.tensor(sample_segments(segs[j][mask[j]], 512))
             p2t = _dist_to_polyline(ps, truth).mean().item()
-            cham.append((t2p + p2t) * 128)
+            cham.append((t2p + p2t) * RES)
     model.train()
     res_ = {f"val_{k}": v / n for k, v in sums.items()}
     res_["val_chamfer_px"] = float(np.mean(cham))

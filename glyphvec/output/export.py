@@ -2,13 +2,12 @@
 
 Each consumes an ``Outline`` (anything with ``draw(pen)`` in source units): a font
 glyph's own outline, or a ``CurveSet`` mapped back through its frame.  Contour direction
-is fixed here by geometry (DESIGN.md §2): in y-up font units, contours at even nesting
+is fixed here by geometry (docs/design.md, Contracts): in y-up font units, contours at even nesting
 depth (outer) run counter-clockwise, odd depth (counters) clockwise.
 """
 from __future__ import annotations
 
 import json
-from pathlib import Path
 
 import numpy as np
 
@@ -155,10 +154,6 @@ def write_ufo(font, path, overwrite: bool = False) -> None:
 def write_json(path, obj) -> None:
     atomic_write_text(path, json.dumps(obj, indent=1, sort_keys=False, ensure_ascii=False)
                       + "\n")
-
-
-def font_stem(path) -> str:
-    return Path(path).stem
 
 
 # -- file names ----------------------------------------------------------------------

@@ -173,7 +173,7 @@ def test_resume_of_a_copied_run_folder_trains_where_it_is(tiny_data, tiny_model,
 
 def test_resume_without_init_finds_the_default_model_by_its_hash(tiny_model, tmp_path):
     import hashlib
-    from glyphvec.cli import _resumed_init
+    from glyphvec.model.classifier import resumed_init as _resumed_init
     from glyphvec.errors import GlyphvecError
     digest = hashlib.sha256(Path(tiny_model).read_bytes()).hexdigest()
     # the run started from a file with the default model's hash: the default is taken

@@ -1,0 +1,176 @@
+"""Training commands: ``train``, ``train-classifier``, ``model combine``."""
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import click
+
+from glyphvec.cli.common import Ctx, handle_errors, log
+
+
+# -- train -------------------------------------------------------------------------------
+def _given_on_command_line(given: dict, renames: dict) -> dict:
+    """The entries of ``given`` (config field → value) whose option was typed on this command
+    line (``renames``: option name → field name where they differ), for --resume: a run
+    keeps its own settings except those."""
+    from click.core import ParameterSource
+    ctx = click.get_current_context()
+    out = {}
+    for name in ctx.params:
+        key = renames.get(name, name)
+        if key in given and ctx.get_parameter_source(name) == ParameterSource.COMMANDLINE:
+            out[key] = given[key]
+    return out
+
+
+@click.command()
+@click.option("--data", required=True, type=click.Path(path_type=Path))
+@click.option("--out", required=True, type=click.Path(path_type=Path))
+@click.option("--steps", default=20000, show_default=True)
+@click.option("--batch", default=32, show_default=True, help="Per process.")
+@click.option("--lr", default=1e-4, show_default=True)
+@click.option("--loss", "loss", type=click.Choice(["df", "chamfer"]), default="df",
+              show_default=True, help="Distance-field losses, or the Chamfer baseline.")
+@click.option("--no-surface", is_flag=True, help="Ablation: drop the surface term.")
+@click.option("--no-alignment", is_flag=True, help="Ablation: drop the alignment term.")
+@click.option("--templates", type=click.Choice(["letter", "simple"]), default="letter",
+              show_default=True)
+@click.option("--align-region", type=click.Choice(["grid", "band"]), default="grid",
+              show_default=True, help="Alignment term over the whole grid (the paper) or "
+              "only near the true outline.")
+@click.option("--lr-schedule", type=click.Choice(["constant", "cosine"]), default="constant",
+              show_default=True, help="Constant (the paper) or cosine down to lr/20.")
+@click.option("--no-classifier", is_flag=True, help="Model: no letter classifier.")
+@click.option("--ckpt-every", default=500, show_default=True)
+@click.option("--val-every", default=1000, show_default=True)
+@click.option("--val-samples", default=512, show_default=True)
+@click.option("--width", default=None, help="Stage widths, e.g. 32,64,128,192.")
+@click.option("--seed", default=0, show_default=True)
+@click.option("--device", default="auto", show_default=True, help="auto, cpu, cuda, cuda:N")
+@click.option("--threads", default=0, help="torch threads (0: default).")
+@click.option("--coords", is_flag=True, help="Model: add x, y input channels (CoordConv).")
+@click.option("--pool", type=click.Choice(["avg", "flatten"]), default="avg",
+              show_default=True, help="Model: global average pool, or flatten the last map.")
+@click.option("--template-hold", default=1500, show_default=True,
+              help="Steps at full template weight before it decays.")
+@click.option("--template-decay", default=500.0, show_default=True,
+              help="Decay constant of the template weight (steps).")
+@click.option("--damage", default=0.0, show_default=True, type=click.FloatRange(0, 1),
+              help="Fraction of input images damaged (erased blob, cut band, noise, blur; "
+              "the target stays the clean outline): a prior for `repair`.")
+@click.option("--time-limit", default=0.0, help="Stop with a checkpoint after N minutes.")
+@click.option("--resume", is_flag=True, help="Continue the run in --out.")
+@handle_errors
+def train(data, out, steps, batch, lr, loss, no_surface, no_alignment, templates, ckpt_every,
+          val_every, val_samples, width, seed, device, threads, coords, pool, template_hold,
+          template_decay, time_limit, resume, align_region, lr_schedule, no_classifier,
+          damage):
+    """Train the predictor (also under torchrun --nproc_per_node=N)."""
+    from glyphvec.model.checkpoint import resumed_settings
+    from glyphvec.model.network import ModelConfig
+    from glyphvec.model.training import TrainConfig, train as run_train
+    mc = ModelConfig(templates=templates, coords=coords, pool=pool,
+                     classifier=not no_classifier)
+    if width:
+        mc.widths = tuple(int(w) for w in width.split(","))
+        mc.blocks = (1,) * len(mc.widths)
+    fields = dict(steps=steps, batch=batch, lr=lr, loss=loss, surface=not no_surface,
+                  alignment=not no_alignment, ckpt_every=ckpt_every, val_every=val_every,
+                  val_samples=val_samples, seed=seed, device=device, threads=threads,
+                  time_limit_min=time_limit, template_hold=template_hold,
+                  template_decay=template_decay, align_region=align_region,
+                  lr_schedule=lr_schedule, damage=damage)
+    cfg = TrainConfig(data=str(data), out=str(out), model=mc, **fields)
+    if resume and (out / "config.json").exists():
+        # the run's own settings, except what this command line says explicitly (e.g. more
+        # --steps, another --lr or --time-limit); the model, seed and template schedule
+        # cannot change
+        fixed = {"seed", "template_hold", "template_decay"}
+        explicit = _given_on_command_line(
+            {k: v for k, v in fields.items() if k not in fixed},
+            {"time_limit": "time_limit_min", "no_surface": "surface",
+             "no_alignment": "alignment"})
+        saved, kept = resumed_settings(
+            out, TrainConfig, explicit, "run configuration",
+            check=lambda d: ModelConfig.from_json(json.dumps(d["model"])))
+        cfg = TrainConfig(data=str(data), out=str(out), model=ModelConfig.from_json(
+            json.dumps(saved["model"])), **kept)
+    r = run_train(cfg, resume=resume, progress=not Ctx.quiet)
+    log(f"trained to step {r['step']} in {r['wall_s']:.0f} s")
+
+
+@click.command("train-classifier")
+@click.option("--data", required=True, type=click.Path(path_type=Path))
+@click.option("--out", required=True, type=click.Path(path_type=Path))
+@click.option("--init", "init", default=None, type=click.Path(path_type=Path),
+              help="Model whose predictor is kept (default: the shipped model; with "
+              "--resume: where the run's model file is now, if it moved).")
+@click.option("--arch", type=click.Choice(["res"]), default="res", show_default=True)
+@click.option("--steps", default=6000, show_default=True)
+@click.option("--batch", default=128, show_default=True)
+@click.option("--lr", default=2e-3, show_default=True, help="Peak (AdamW, cosine).")
+@click.option("--no-augment", is_flag=True, help="Train on the glyphs exactly as stored.")
+@click.option("--ckpt-every", default=500, show_default=True)
+@click.option("--val-every", default=1000, show_default=True)
+@click.option("--seed", default=0, show_default=True)
+@click.option("--threads", default=0, help="torch threads (0: default).")
+@click.option("--time-limit", default=0.0, help="Stop with a checkpoint after N minutes.")
+@click.option("--resume", is_flag=True, help="Continue the run in --out.")
+@handle_errors
+def train_classifier(data, out, init, arch, steps, batch, lr, no_augment, ckpt_every,
+                     val_every, seed, threads, time_limit, resume):
+    """Train the letter classifier alone (augmented), keeping a model's predictor."""
+    from glyphvec.model.checkpoint import resumed_settings
+    from glyphvec.model.classifier import ClassifierTrainConfig, resumed_init
+    from glyphvec.model.classifier import train_classifier as run
+    from glyphvec.apps.predict import DEFAULT_MODEL
+    given = dict(arch=arch, steps=steps, batch=batch, lr=lr, augment=not no_augment,
+                 ckpt_every=ckpt_every, val_every=val_every, seed=seed, threads=threads,
+                 time_limit_min=time_limit)
+    cfg = ClassifierTrainConfig(data=str(data), out=str(out), init=str(init or DEFAULT_MODEL),
+                                **given)
+    if resume and (out / "config.json").exists():
+        # the run's own settings, except what this command line says explicitly
+        explicit = _given_on_command_line(given, {"time_limit": "time_limit_min",
+                                                  "no_augment": "augment"})
+        saved, kept = resumed_settings(out, ClassifierTrainConfig, explicit, "classifier run")
+        if init is None:  # the run records its --init by name and hash, not by path
+            cfg.init = resumed_init(saved, Path(DEFAULT_MODEL))
+        kept["init"] = cfg.init
+        cfg = ClassifierTrainConfig(data=str(data), out=str(out), **kept)
+    r = run(cfg, resume=resume, progress=not Ctx.quiet)
+    acc = r.get("last_val_accuracy")
+    log(f"trained the classifier to step {r['step']} in {r['wall_s']:.0f} s"
+        + (f"; held-out accuracy {100 * acc:.2f}%" if acc == acc and acc is not None else ""))
+
+
+@click.group()
+def model():
+    """Model files."""
+
+
+@model.command("combine")
+@click.argument("predictor", type=click.Path(path_type=Path))
+@click.argument("classifier", type=click.Path(path_type=Path))
+@click.option("-o", "--output", "out", required=True, type=click.Path(path_type=Path))
+@click.option("--force", is_flag=True, help="Overwrite OUT.")
+@handle_errors
+def model_combine(predictor, classifier, out, force):
+    """One model file: the predictor of PREDICTOR with the letter classifier of CLASSIFIER."""
+    from glyphvec.errors import GlyphvecError
+    from glyphvec.model.network import combine, load_weights, save_weights
+    from glyphvec.files import sha256_file as _sha256
+    if out.exists() and not force:
+        raise GlyphvecError("exists; pass --force to overwrite", out)
+    p, c = load_weights(predictor), load_weights(classifier)
+    try:
+        m = combine(p, c)
+    except GlyphvecError as e:
+        raise GlyphvecError(e.message, classifier) from None
+    save_weights(m, out, {"combined_from": {"predictor": predictor.name,
+                                            "predictor_sha256": _sha256(predictor),
+                                            "classifier": classifier.name,
+                                            "classifier_sha256": _sha256(classifier)}})
+    log(f"wrote {out}: predictor of {predictor.name}, classifier "
+        f"({m.cfg.classifier_arch}) of {classifier.name}")
