@@ -1,0 +1,238 @@
+"""vectorize and eval on tiny fonts and images: outputs, refinement, --max-error, batches,
+font files (OTS, reproducible)."""
+import json
+from pathlib import Path
+
+import numpy as np
+from click.testing import CliRunner
+
+from glyphvec.cli import main
+
+LETTERS = "ABCDO"
+
+
+def run(*args):
+    return CliRunner().invoke(main, [str(a) for a in args], catch_exceptions=False)
+
+
+def test_vectorize_font_and_image(tiny_model, quad_font, tmp_path):
+    import ufoLib2
+    out = tmp_path / "v"
+    r = run("vectorize", quad_font, "-o", out, "--model", tiny_model)
+    assert r.exit_code == 0, r.output
+    ufo = ufoLib2.Font.open(out / "Quad-Regular.ufo", validate=True)
+    d = next(g for g in ufo if g.unicodes == [ord("D")])
+    assert len(d.contours) == 2 and d.width == 800
+    assert all(p.type in ("qcurve", None) for c in d.contours for p in c.points)
+    doc = json.loads((out / "Quad-Regular" / "curves.json").read_text())
+    assert [g["character"] for g in doc["glyphs"]] == ["D", "O"]
+    assert doc["glyphs"][0]["loop_sizes"] == [15, 4]
+    import hashlib  # the model by name and hash, not by where it lies
+    assert doc["model"] == Path(tiny_model).name
+    assert doc["model_sha256"] == hashlib.sha256(Path(tiny_model).read_bytes()).hexdigest()
+    assert (out / "Quad-Regular" / "svg" / "D.svg").exists()
+    assert (out / "Quad-Regular" / "preview.png").exists()
+    # again without --force: refused, exit 1
+    assert run("vectorize", quad_font, "-o", out, "--model", tiny_model).exit_code == 1
+    # an image: letter from the file name, output in its pixel coordinates
+    from PIL import Image
+    img = Image.new("L", (200, 160), 255)
+    img.paste(0, (60, 30, 120, 130))
+    img.save(tmp_path / "A.png")
+    r = run("vectorize", tmp_path / "A.png", "-o", out, "--model", tiny_model)
+    assert r.exit_code == 0, r.output
+    j = json.loads((out / "A.json").read_text())
+    pts = np.array([p for loop in j["glyphs"][0]["pixels"] for p in loop])
+    assert 40 < pts[:, 0].mean() < 140 and 20 < pts[:, 1].mean() < 140
+    img.save(tmp_path / "glyph.png")
+    r = run("vectorize", tmp_path / "glyph.png", "-o", out, "--model", tiny_model)
+    assert r.exit_code == 0 and "recognised" in r.output  # the classifier names it
+    j = json.loads((out / "glyph.json").read_text())
+    assert j["glyphs"][0]["character"] in LETTERS and 0 < j["recognised"] <= 1
+    # a model without a classifier asks for --letter
+    from glyphvec.model.network import GlyphNet, ModelConfig, save_weights
+    plain = tmp_path / "plain.safetensors"
+    save_weights(GlyphNet(ModelConfig(widths=(8, 16), blocks=(1, 1), classifier=False,
+                                      alphabet=LETTERS)), plain)
+    r = run("vectorize", tmp_path / "glyph.png", "-o", tmp_path / "p", "--model", plain)
+    assert r.exit_code == 1 and "--letter" in r.output
+
+
+def test_eval_cross_checks(box_font, quad_font, tmp_path):
+    """The metric on the font's own outlines is ~0, and on a shifted copy ~ the shift."""
+    from fontTools.pens.transformPen import TransformPen
+    from glyphvec.output.export import build_ufo, write_ufo
+    from glyphvec.inputs.fonts import FontSource
+    from glyphvec.inputs.canvas import sample_glyph
+    src = FontSource(quad_font)
+    g = src.glyph("D")
+    write_ufo(build_ufo([("D", g.outline, g.advance)], src.info), tmp_path / "same.ufo")
+    r = run("eval", quad_font, "--against", tmp_path / "same.ufo", "--letters", "D",
+            "--json", tmp_path / "same.json", "--markdown", tmp_path / "same.md")
+    assert r.exit_code == 0, r.output
+    assert "| D |" in (tmp_path / "same.md").read_text()
+    assert json.loads((tmp_path / "same.json").read_text())["mean"]["chamfer_px"] < 0.01
+    # shift by 5 font units: at the canvas scale, shift_px = 5 * sx * 128
+    from glyphvec.geometry.outline import QuadSegmentPen
+    pen = QuadSegmentPen()
+    g.outline.draw(TransformPen(pen, (1, 0, 0, 1, 5, 0)))
+    write_ufo(build_ufo([("D", pen.outline(), g.advance)], src.info), tmp_path / "shift.ufo")
+    r = run("eval", quad_font, "--against", tmp_path / "shift.ufo", "--letters", "D",
+            "--json", tmp_path / "shift.json")
+    got = json.loads((tmp_path / "shift.json").read_text())["mean"]["chamfer_px"]
+    shift_px = 5 * sample_glyph(g).transform.sx * 128
+    # a pure translation along x: outline points on vertical edges move by the full shift,
+    # on horizontal edges by less; the symmetric mean lies between 0 and 2 * shift
+    assert 0.3 * shift_px < got < 2 * shift_px
+
+
+def test_vectorize_batch_with_jobs_carries_on(tiny_model, quad_font, box_font, tmp_path):
+    bad = tmp_path / "broken.ttf"
+    bad.write_bytes(b"\x00\x01\x00\x00" + b"\xff" * 60)
+    out = tmp_path / "v"
+    r = run("vectorize", quad_font, bad, box_font, "-o", out, "--model", tiny_model,
+            "--jobs", 2)
+    assert r.exit_code == 1
+    assert "broken.ttf" in r.output and "Traceback" not in r.output
+    assert (out / "Quad-Regular.ufo").is_dir() and (out / "Box-Regular.ufo").is_dir()
+    assert not list(out.glob(".*tmp*"))
+
+
+def test_refinement_is_on_by_default_and_can_be_turned_off(tiny_model, quad_font, tmp_path):
+    from glyphvec.inputs.fonts import FontSource
+    from glyphvec.geometry.metrics import chamfer_px
+    from glyphvec.geometry.outline import Outline
+    from glyphvec.inputs.canvas import sample_glyph
+
+    def vec(out, *flags):
+        r = CliRunner().invoke(main, ["vectorize", str(quad_font), "-o", str(out), "--model",
+                                      str(tiny_model), "--letters", "D", *flags])
+        assert r.exit_code == 0, r.output
+        g = json.loads((out / "Quad-Regular" / "curves.json").read_text())["glyphs"][0]
+        loops = []
+        for lp in g["canvas"]:
+            p = np.array(lp).reshape(-1, 2, 2)
+            ends = np.roll(p[:, 0], -1, axis=0)
+            loops.append(np.concatenate([p, ends[:, None]], 1))
+        return g, Outline(loops)
+    truth = sample_glyph(FontSource(quad_font).glyph("D")).outline
+    raw_doc, raw = vec(tmp_path / "raw", "--no-refine")
+    ref_doc, ref = vec(tmp_path / "ref")
+    few_doc, few = vec(tmp_path / "few", "--refine-steps", "10")
+    e_raw, e_ref, e_few = (chamfer_px(truth, o) for o in (raw, ref, few))
+    assert ref_doc["loop_sizes"] == raw_doc["loop_sizes"]
+    assert e_ref < 0.5 and e_ref < e_few < e_raw, (e_raw, e_few, e_ref)
+    # eval refines the same way unless told not to
+    r = CliRunner().invoke(main, ["eval", str(quad_font), "--model", str(tiny_model),
+                                  "--letters", "D", "--json", str(tmp_path / "e.json")])
+    assert r.exit_code == 0, r.output
+    e = json.loads((tmp_path / "e.json").read_text())
+    assert abs(e["mean"]["chamfer_px"] - e_ref) < 0.05 and e["refine_s_per_font"] > 0
+
+
+def test_image_refinement_follows_the_grey_edge(tiny_model, tmp_path):
+    """A grey (anti-aliased) box image: refined curves land on its edge in image pixels."""
+    from PIL import Image, ImageDraw
+    big = Image.new("L", (800, 640), 255)
+    ImageDraw.Draw(big).rectangle([240, 120, 479, 519], fill=0)  # x 240..480, y 120..520
+    big.resize((200, 160), Image.Resampling.BOX).save(tmp_path / "D.png")  # edges at .0/.5
+    out = tmp_path / "o"
+    r = CliRunner().invoke(main, ["vectorize", str(tmp_path / "D.png"), "-o", str(out),
+                                  "--model", str(tiny_model)])
+    assert r.exit_code == 0, r.output
+    g = json.loads((out / "D.json").read_text())["glyphs"][0]
+    outer = np.array(g["pixels"][0])[0::2]  # on-curve points of the outer loop
+    # every on-curve point lies on the box's boundary x∈{60,120} or y∈{30,130}
+    dx = np.minimum(abs(outer[:, 0] - 60), abs(outer[:, 0] - 120))
+    dy = np.minimum(abs(outer[:, 1] - 30), abs(outer[:, 1] - 130))
+    assert np.median(np.minimum(dx, dy)) < 0.5
+
+
+def _corner_gaps(loops, corners):
+    """Distance from each corner to the nearest point of the quadratic loops (pixels)."""
+    pts = []
+    for lp in loops:
+        lp = np.array(lp)
+        t = np.linspace(0, 1, 64)[:, None]
+        for i in range(0, len(lp), 2):
+            a, b, c = lp[i], lp[i + 1], lp[(i + 2) % len(lp)]
+            pts.append((1 - t) ** 2 * a + 2 * (1 - t) * t * b + t ** 2 * c)
+    pts = np.concatenate(pts)
+    return [float(np.min(np.linalg.norm(pts - c, axis=1))) for c in corners]
+
+
+def test_image_refinement_of_a_blurred_image_keeps_the_corners(tiny_model, tmp_path):
+    """Blurred by radius 4, a box's 0.5 contour cuts each corner by about 3 px; vectorize
+    refines against the deconvolved edge instead (trace.blur_target)."""
+    from PIL import Image, ImageFilter
+    img = Image.new("L", (200, 200), 255)
+    img.paste(0, (60, 40, 140, 160))
+    img.filter(ImageFilter.GaussianBlur(4)).save(tmp_path / "D.png")
+    out = tmp_path / "o"
+    r = CliRunner().invoke(main, ["vectorize", str(tmp_path / "D.png"), "-o", str(out),
+                                  "--model", str(tiny_model)])
+    assert r.exit_code == 0, r.output
+    g = json.loads((out / "D.json").read_text())["glyphs"][0]
+    gaps = _corner_gaps(g["pixels"][:1], [(60, 40), (140, 40), (140, 160), (60, 160)])
+    assert max(gaps) < 2.0, gaps
+
+
+def test_vectorize_max_error_records_where_curves_come_from(tiny_model, quad_font, tmp_path):
+    import ufoLib2
+    out = tmp_path / "ad"
+    r = run("vectorize", quad_font, "-o", out, "--model", tiny_model, "--letters", "D",
+            "--max-error", "0.3", "--refine-steps", "40")
+    assert r.exit_code == 0, r.output
+    g = json.loads((out / "Quad-Regular" / "curves.json").read_text())["glyphs"][0]
+    n = sum(g["loop_sizes"])
+    assert n > 19 and len(g["origin"]) == n and max(g["origin"]) < 19
+    assert [len(lp) for lp in g["canvas"]] == [2 * k for k in g["loop_sizes"]]
+    ufo = ufoLib2.Font.open(out / "Quad-Regular.ufo", validate=True)
+    assert len(ufo["D"].contours) == 2
+    r = run("vectorize", quad_font, "-o", tmp_path / "x", "--model", tiny_model,
+            "--max-error", "0.3", "--no-refine")
+    assert r.exit_code == 2 and "--no-refine" in r.output
+
+
+def test_font_files_out_pass_ots_render_like_the_ufo_and_are_reproducible(
+        tiny_model, quad_font, tmp_path, monkeypatch):
+    import ots
+    import ufoLib2
+    from fontTools.ttLib import TTFont
+    from glyphvec.inputs.fonts import FontSource
+    from glyphvec.geometry.metrics import iou
+    from glyphvec.geometry.outline import QuadSegmentPen
+    from glyphvec.inputs.canvas import sample_glyph
+    monkeypatch.setenv("SOURCE_DATE_EPOCH", "1700000000")
+    outs = []
+    for k in range(2):
+        out = tmp_path / f"f{k}"
+        r = run("vectorize", quad_font, "-o", out, "--model", tiny_model, "--refine-steps", 20,
+                "--format", "ufo,ttf,otf,svg,json")
+        assert r.exit_code == 0, r.output
+        outs.append(out)
+    for fmt in ("ttf", "otf"):
+        a, b = (o / f"Quad-Regular.{fmt}" for o in outs)
+        assert a.read_bytes() == b.read_bytes()  # reproducible with SOURCE_DATE_EPOCH
+        res = ots.sanitize(str(a), str(tmp_path / f"clean.{fmt}"), capture_output=True)
+        assert res.returncode == 0, res.stderr
+        f = TTFont(str(a))
+        assert f.getBestCmap()[ord("D")] == "D" and f.getGlyphOrder()[0] == ".notdef"
+        assert f["hmtx"]["D"][0] == 800  # the source's advance width
+        assert ("glyf" in f) == (fmt == "ttf") and ("CFF " in f) == (fmt == "otf")
+        assert f["head"].created == f["head"].modified == 1700000000 + 2082844800  # seconds since 1904
+    # same bytes for the other outputs too (determinism, issue 6)
+    for rel in ("Quad-Regular/curves.json", "Quad-Regular/svg/D.svg",
+                "Quad-Regular.ufo/glyphs/D_.glif"):
+        assert (outs[0] / rel).read_bytes() == (outs[1] / rel).read_bytes(), rel
+    # the TTF's glyph, read back through FontSource (FreeType-compatible path), fills the
+    # same pixels as the UFO's
+    ufo = ufoLib2.Font.open(outs[0] / "Quad-Regular.ufo")
+    pen = QuadSegmentPen()
+    ufo["D"].draw(pen)
+    g = FontSource(outs[0] / "Quad-Regular.ttf").glyph("D")
+    s = sample_glyph(g)
+    assert iou(s.outline, pen.outline().transformed(s.transform)) > 0.98
+    r = run("vectorize", quad_font, "-o", tmp_path / "bad", "--model", tiny_model,
+            "--format", "svg,pdf")
+    assert r.exit_code == 2 and "pdf" in r.output
