@@ -9,7 +9,7 @@ import numpy as np
 from glyphvec.errors import GlyphvecError
 from glyphvec.inputs.fonts import FontSource
 from glyphvec.geometry.metrics import score
-from glyphvec.inputs.canvas import sample_glyph
+from glyphvec.inputs.canvas import sample_letters
 
 
 def _ufo_outlines(path: Path) -> dict[str, object]:
@@ -49,14 +49,11 @@ def evaluate(items, model=None, against=None, letters=None, device="auto", log=p
             failed_fonts.append(str(e))
             log(f"glyphvec: error: {e}")
             continue
-        samples = []
-        for ch in alphabet:
-            if src.has(ch) and (pred is None or pred.has(ch)):
-                try:
-                    samples.append(sample_glyph(src.glyph(ch)))
-                except GlyphvecError as e:
-                    failed.append(str(e))
-                    log(f"glyphvec: warning: {e}")
+        samples, errors = sample_letters(
+            src, [ch for ch in alphabet if pred is None or pred.has(ch)], report_missing=False)
+        for e in errors:
+            failed.append(str(e))
+            log(f"glyphvec: warning: {e}")
         if not samples:
             e = GlyphvecError("no glyph of the requested letters to score", path)
             failed.append(str(e))

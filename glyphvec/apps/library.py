@@ -154,35 +154,17 @@ class Library:
 
 
 # -- building an index ----------------------------------------------------------------------
-_w: dict = {}
-
-
-def _winit(model, device, letters, worker=True):
-    from glyphvec.apps.predict import Predictor
-    if worker:
-        from glyphvec.geometry.fields import set_threads
-        set_threads(1)
-    _w["pred"] = Predictor(model, device)
-    _w["letters"] = letters
-
-
-def _wface(item):
+def _wface(pred, letters, item):
     """One face → (face dict, chars, points) or (face dict, None, error message)."""
     from glyphvec.inputs.fonts import FontSource
-    from glyphvec.inputs.canvas import sample_glyph
+    from glyphvec.inputs.canvas import sample_letters
     path, fi, size, mtime = item
     face = {"file": str(path), "face_index": fi, "size": size, "mtime": mtime}
-    pred = _w["pred"]
     try:
         src = FontSource(path, fi)
         face.update(family=src.info.family, style=src.info.style)
-        chars = [c for c in (_w["letters"] or pred.alphabet) if pred.has(c) and src.has(c)]
-        samples = []
-        for c in chars:
-            try:
-                samples.append(sample_glyph(src.glyph(c)))
-            except GlyphvecError:
-                pass
+        chars = [c for c in (letters or pred.alphabet) if pred.has(c) and src.has(c)]
+        samples, _ = sample_letters(src, chars)  # a glyph that cannot be used is left out
         if not samples:
             return face, None, f"{path}: no glyph of the alphabet to index"
         res = pred.predict([s.raster for s in samples], [s.char for s in samples])
@@ -228,19 +210,13 @@ def build_index(paths, out: Path, model=None, device="auto", letters=None, add=F
     if on_total:  # how many faces are left to do, for a progress bar with an ETA
         on_total(len(items))
     mpath = Path(model) if model else DEFAULT_MODEL
-    _winit(model, device, letters, worker=False)
-    pred = _w["pred"]
-    import hashlib as _h
-    lib.model = lib.model or {"path": str(mpath),
-                              "sha256": _h.sha256(mpath.read_bytes()).hexdigest()}
+    from glyphvec.apps.predict import Predictor
+    from glyphvec.apps.workers import map_inputs
+    pred = Predictor(model, device)
+    from glyphvec.files import sha256_file
+    lib.model = lib.model or {"path": str(mpath), "sha256": sha256_file(mpath)}
     dim = 4 * pred.model.cfg.max_curves
-    if jobs > 1 and len(items) > 1:
-        import multiprocessing as mp
-        pool = mp.get_context("spawn").Pool(jobs, initializer=_winit,
-                                             initargs=(model, device, letters))
-        results = pool.imap(_wface, items)
-    else:
-        pool, results = None, map(_wface, items)
+    results = map_inputs(_wface, items, pred, model, device, letters, jobs)
     n_glyphs = 0
     try:
         for k, (face, chars, pts) in enumerate(results, 1):
@@ -254,8 +230,7 @@ def build_index(paths, out: Path, model=None, device="auto", letters=None, add=F
             if progress:
                 progress(1)
     finally:
-        if pool is not None:
-            pool.terminate()
+        results.close()  # ends the worker pool, if any
     lib.save(out)
     if partial.exists():
         partial.unlink()

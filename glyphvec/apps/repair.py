@@ -117,7 +117,7 @@ def repair_image(pred, path: Path, out: Path, letter: str | None, force: bool = 
     Writes ``OUT/<stem>.svg`` and ``OUT/<stem>.json`` in the image's pixel coordinates and
     ``OUT/<stem>.compare.png`` (the input beside the repaired glyph); ``stem`` defaults to
     the image's own."""
-    from glyphvec.output.export import glyph_svg, write_json, write_svg
+    from glyphvec.output.export import glyph_svg, image_document, write_json, write_svg
     path = Path(path)
     stem = stem or path.stem
     names = [out / f"{stem}.svg", out / f"{stem}.json", out / f"{stem}.compare.png"]
@@ -128,11 +128,8 @@ def repair_image(pred, path: Path, out: Path, letter: str | None, force: bool = 
     cs = repair_curves(pred, q.raster, q.transform, q.char, img.full, steps, passes=passes)
     outline = cs.outline("source")
     write_svg(names[0], glyph_svg(outline, image_size=img.size))
-    d = cs.to_json()
-    d["pixels"] = d.pop("source")
-    write_json(names[1], {"format": "glyphvec-curves/1", "image": str(path),
-                          "size": list(img.size), "inverted": img.inverted,
-                          "recognised": q.recognised, **pred.identity(), "glyphs": [d]})
+    write_json(names[1], image_document(path, img.size, img.inverted, q.recognised,
+                                        pred.identity(), cs))
     _compare(img.raster, cs, names[2])
     return {"letter": q.char, "recognised": q.recognised}
 

@@ -11,13 +11,13 @@ from pathlib import Path
 
 from glyphvec.errors import GlyphvecError
 from glyphvec.apps.refine import refined
-from glyphvec.output.export import (build_ufo, char_file, glyph_svg, safe_stem, write_json,
-                                     write_svg, write_ufo)
+from glyphvec.output.export import (build_ufo, char_file, glyph_svg, image_document,
+                                     safe_stem, write_json, write_svg, write_ufo)
 from glyphvec.constants import FONT_SUFFIXES
 from glyphvec.inputs.fonts import FontSource
 from glyphvec.constants import IMAGE_SUFFIXES
 from glyphvec.inputs.images import load_image
-from glyphvec.inputs.canvas import sample_glyph
+from glyphvec.inputs.canvas import sample_letters
 
 
 #: What ``--format`` may name, and its default.
@@ -37,17 +37,8 @@ def vectorize_font(pred, path: Path, out: Path, letters: str, force: bool,
     for p in [ufo_path, folder, *fonts_out.values()]:
         if not force and p.exists():
             raise GlyphvecError(f"output {p} exists (use --force to overwrite)", path)
-    samples, failed = [], []
-    for ch in letters:
-        if not pred.has(ch):
-            continue
-        if not src.has(ch):
-            failed.append(str(GlyphvecError("character is not in the font's cmap", path, ch)))
-            continue
-        try:
-            samples.append(sample_glyph(src.glyph(ch)))
-        except GlyphvecError as e:
-            failed.append(str(e))
+    samples, errors = sample_letters(src, [ch for ch in letters if pred.has(ch)])
+    failed = [str(e) for e in errors]
     if not samples:
         raise GlyphvecError("no glyph of the requested letters could be vectorised", path)
     curves = pred.curves([s.raster for s in samples], [s.char for s in samples],
@@ -108,13 +99,9 @@ def vectorize_image(pred, path: Path, out: Path, letter: str | None, force: bool
     outline = cs.outline("source")  # image pixels, y down
     if "svg" in formats:
         write_svg(svg_path, glyph_svg(outline, image_size=s.size))
-    d = cs.to_json()
-    d["pixels"] = d.pop("source")
     if "json" in formats:
-        write_json(json_path, {"format": "glyphvec-curves/1", "image": str(path),
-                               "size": list(s.size), "inverted": s.inverted,
-                               "recognised": confidence, **pred.identity(),
-                               "glyphs": [d]})
+        write_json(json_path, image_document(path, s.size, s.inverted, confidence,
+                                             pred.identity(), cs))
     r = {"glyphs": 1, "failed": []}
     if confidence is not None:
         r["note"] = f"{path}: recognised {ch!r} (confidence {confidence:.2f}); --letter overrides"
@@ -156,21 +143,8 @@ class VectorizeOptions:
     formats: tuple = DEFAULT_FORMATS
 
 
-_worker: dict = {}
-
-
-def _init(opts: VectorizeOptions, worker: bool = True):
-    from glyphvec.apps.predict import Predictor
-    if worker:  # one thread per worker process; the main process keeps torch's default
-        from glyphvec.geometry.fields import set_threads
-        set_threads(1)
-    _worker["pred"] = Predictor(opts.model, opts.device)
-    _worker["opts"] = opts
-
-
-def _one(item):
+def _one(pred, o: VectorizeOptions, item):
     kind, path = item
-    pred, o = _worker["pred"], _worker["opts"]
     try:
         if kind == "font":
             r = vectorize_font(pred, path, Path(o.out), o.letters or pred.alphabet, o.force,
@@ -191,12 +165,7 @@ def run_batch(items, opts: VectorizeOptions, jobs: int = 1):
 
     The model is loaded once per process (before any input is read, so a missing model
     is one error, not one per input)."""
-    if jobs <= 1 or len(items) <= 1:
-        _init(opts, worker=False)
-        for it in items:
-            yield _one(it)
-        return
-    import multiprocessing as mp
-    _init(opts, worker=False)  # fail early, in this process, if the model cannot be loaded
-    with mp.get_context("spawn").Pool(jobs, initializer=_init, initargs=(opts,)) as pool:
-        yield from pool.imap(_one, items)
+    from glyphvec.apps.predict import Predictor
+    from glyphvec.apps.workers import map_inputs
+    pred = Predictor(opts.model, opts.device)
+    yield from map_inputs(_one, items, pred, opts.model, opts.device, opts, jobs)

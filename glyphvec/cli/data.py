@@ -25,13 +25,9 @@ from glyphvec.cli.common import Ctx, check_out_dir, fail, handle_errors, log, pa
 @handle_errors
 def rasterize(fonts, out, letters, res, field, font_number, location, force):
     """Rasterize glyphs on the model's canvas (and their exact distance fields)."""
-    import numpy as np
-    from PIL import Image
+    from glyphvec.apps.rasterize import rasterize_font
     from glyphvec.errors import GlyphvecError
-    from glyphvec.inputs.fonts import FontSource, find_fonts, parse_location
-    from glyphvec.files import atomic_path
-    from glyphvec.inputs.canvas import sample_glyph
-    from glyphvec.output.export import char_file
+    from glyphvec.inputs.fonts import find_fonts, parse_location
 
     check_out_dir(out)
     loc = parse_location(location)
@@ -42,31 +38,15 @@ def rasterize(fonts, out, letters, res, field, font_number, location, force):
     failures, done = [], 0
     for path in files:
         try:
-            src = FontSource(path, font_number, loc)
+            n, failed = rasterize_font(path, out, chars, res, field, font_number, loc, force)
         except GlyphvecError as e:
             failures.append(str(e))
             click.echo(f"glyphvec: error: {e}", err=True)
             continue
-        d = out / path.stem
-        for ch in chars:
-            png, npy = d / f"{char_file(ch)}.png", d / f"{char_file(ch)}.npy"
-            if not force and (png.exists() or (field and npy.exists())):
-                failures.append(f"{png}: exists (use --force to overwrite)")
-                click.echo(f"glyphvec: error: {failures[-1]}", err=True)
-                continue
-            try:
-                s = sample_glyph(src.glyph(ch), res=res, field=field)
-            except GlyphvecError as e:
-                failures.append(str(e))
-                click.echo(f"glyphvec: error: {e}", err=True)
-                continue
-            with atomic_path(png, ".png") as tmp:
-                Image.fromarray(255 - s.raster).save(tmp, format="PNG")
-            if field:
-                with atomic_path(npy, ".npy") as tmp:
-                    with open(tmp, "wb") as f:
-                        np.save(f, s.field.astype(np.float32))
-            done += 1
+        for msg in failed:
+            click.echo(f"glyphvec: error: {msg}", err=True)
+        failures += failed
+        done += n
         log(f"{path}: done")
     log(f"rasterized {done} glyphs from {len(files)} fonts; {len(failures)} failed")
     if failures:

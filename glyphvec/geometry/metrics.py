@@ -45,3 +45,28 @@ def iou(truth: Outline, pred: Outline, res: int = RES) -> float:
 
 def score(truth: Outline, pred: Outline) -> dict:
     return {"chamfer_px": chamfer_px(truth, pred), "iou": iou(truth, pred)}
+
+
+def chamfer_to_samples_px(truth_points, segments, n: int = 512, res: int = RES) -> float:
+    """The metric's Chamfer px when the truth is known only by arc-length samples (a
+    dataset's ``points``), as training's validation has it: truth samples to the predicted
+    curves, exactly, plus ``n`` samples of the curves to the polyline through the truth
+    samples.  An approximation of :func:`chamfer_px`, for tracking a run, not for scores."""
+    truth = torch.as_tensor(truth_points).double()
+    s = torch.tensor(np.asarray(segments), dtype=torch.float64)[None]
+    t2p = distance_field(s, truth)[0].mean().item()
+    ps = torch.tensor(sample_segments(np.asarray(segments), n))
+    p2t = _dist_to_polyline(ps, truth).mean().item()
+    return (t2p + p2t) * res
+
+
+def _dist_to_polyline(p: torch.Tensor, pts: torch.Tensor) -> torch.Tensor:
+    """Distance from points to the polyline through outline samples (contour jumps cut)."""
+    a, b = pts[:-1], pts[1:]
+    L = (b - a).norm(dim=1)
+    keep = L < 4 * L.median()
+    a, b = a[keep], b[keep]
+    ab = b - a
+    t = ((p[:, None] - a[None]) * ab[None]).sum(-1) / (ab * ab).sum(-1).clamp(min=1e-18)
+    q = a[None] + t.clamp(0, 1)[..., None] * ab[None]
+    return (p[:, None] - q).norm(dim=-1).min(1).values

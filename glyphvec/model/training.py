@@ -22,7 +22,6 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from glyphvec.constants import RES
 from glyphvec.model import losses
 from glyphvec.model.augment import damage
 from glyphvec.model.dataset import GlyphData
@@ -143,7 +142,7 @@ def compute_loss(out: dict, batch: dict, cfg: TrainConfig, step: int, grid: torc
 @torch.no_grad()
 def validate(model, data: GlyphData, cfg: TrainConfig, grid, res, device, step) -> dict:
     """Mean loss terms and an approximate Chamfer error (px at 128²) on held-out families."""
-    from glyphvec.geometry.outline import sample_segments
+    from glyphvec.geometry.metrics import chamfer_to_samples_px
     model.eval()
     n = min(cfg.val_samples, len(data))
     if n == 0:
@@ -162,31 +161,13 @@ def validate(model, data: GlyphData, cfg: TrainConfig, grid, res, device, step) 
         segs = out["segments"].cpu().numpy()
         mask = out["mask"].cpu().numpy()
         for j in range(len(segs)):
-            truth = b["points"][j].cpu().double()
-            s = torch.tensor(segs[j][mask[j]], dtype=torch.float64)[None]
-            t2p = distance_field(s, truth)[0].mean().item()
-            ps = torch.tensor(sample_segments(segs[j][mask[j]], 512))
-            p2t = _dist_to_polyline(ps, truth).mean().item()
-            cham.append((t2p + p2t) * RES)
+            cham.append(chamfer_to_samples_px(b["points"][j].cpu(), segs[j][mask[j]]))
     model.train()
     res_ = {f"val_{k}": v / n for k, v in sums.items()}
     res_["val_chamfer_px"] = float(np.mean(cham))
     return res_
 
 
-def _dist_to_polyline(p: torch.Tensor, pts: torch.Tensor) -> torch.Tensor:
-    """Distance from points to the polyline through outline samples (contour jumps cut)."""
-    a, b = pts[:-1], pts[1:]
-    L = (b - a).norm(dim=1)
-    keep = L < 4 * L.median()
-    a, b = a[keep], b[keep]
-    ab = b - a
-    t = ((p[:, None] - a[None]) * ab[None]).sum(-1) / (ab * ab).sum(-1).clamp(min=1e-18)
-    q = a[None] + t.clamp(0, 1)[..., None] * ab[None]
-    return (p[:, None] - q).norm(dim=-1).min(1).values
-
-
-# -- checkpoints -------------------------------------------------------------------------
 def train(cfg: TrainConfig, resume: bool = False, progress: bool = True) -> dict:
     world = int(os.environ.get("WORLD_SIZE", "1"))
     rank = int(os.environ.get("RANK", "0"))

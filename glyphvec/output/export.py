@@ -156,6 +156,18 @@ def write_json(path, obj) -> None:
                       + "\n")
 
 
+
+def image_document(image, size, inverted: bool, recognised, model: dict, cs) -> dict:
+    """The JSON document of one vectorised image (``vectorize`` and ``repair``): the curves
+    ``cs`` with their points in the image's pixels, the image's size and polarity, the
+    classifier's confidence when the letter was recognised, and ``model`` (its name and
+    hash, :meth:`~glyphvec.apps.predict.Predictor.identity`)."""
+    d = cs.to_json()
+    d["pixels"] = d.pop("source")
+    return {"format": "glyphvec-curves/1", "image": str(image), "size": list(size),
+            "inverted": inverted, "recognised": recognised, **model, "glyphs": [d]}
+
+
 # -- file names ----------------------------------------------------------------------
 _RESERVED = {"CON", "PRN", "AUX", "NUL", *(f"COM{i}" for i in range(1, 10)),
              *(f"LPT{i}" for i in range(1, 10))}
