@@ -52,8 +52,8 @@ def repair_batch(pred, rasters, transforms, chars, fulls=None, steps: int = REPA
     from glyphvec.geometry.frame import Transform
     from glyphvec.geometry.raster import coverage_on
     from glyphvec.apps.refine import RefineConfig, refine
-    # the prior sees a despeckled copy (salt-and-pepper noise misleads the network: 4.1 px
-    # from the outline against 1.1 clean, docs/repair.md); refinement fits the image itself
+    # the prior sees a despeckled copy (salt-and-pepper noise misleads the network,
+    # docs/repair.md); refinement fits the image itself
     seen = [despeckle(r) for r in rasters]
     curves = pred.curves(seen, chars, transforms)
     if steps <= 0:

@@ -33,6 +33,7 @@ import os
 
 import torch
 
+from glyphvec.errors import GlyphvecError
 from glyphvec.constants import RES
 
 _TWO_PI_3 = 2.0 * math.pi / 3.0
@@ -43,7 +44,7 @@ def set_threads(n: int) -> None:
 
     Worker processes (``--jobs``, DDP ranks on one CPU) must call this: numba's pool
     otherwise starts one thread per core in every process, and two processes on two cores
-    then run ten times slower than one (measured: 2.4 s/step against 0.45 s/step).
+    then run many times slower than one (measured: docs/training.md, threads per process).
     """
     torch.set_num_threads(n)
     try:
@@ -206,12 +207,12 @@ def closest(seg, grid, strokes=None, valid=None, backend: str = "auto"):
             if fn is not None:
                 return _closest_numba(fn, seg, strokes, valid, grid)
             if backend == "numba":
-                raise RuntimeError("numba is not available here")
+                raise GlyphvecError("GLYPHVEC_KERNEL=numba: numba is not available here")
         fn = None
         if backend == "compiled" or (backend == "auto" and seg.device.type != "cpu"):
             fn = _solver()
             if fn is None and backend == "compiled":
-                raise RuntimeError("torch.compile is not available here")
+                raise GlyphvecError("GLYPHVEC_KERNEL=compiled: torch.compile is not available here")
         if fn is not None:
             try:
                 return fn(seg, strokes, valid, grid)

@@ -139,8 +139,8 @@ def blur_target(ink: np.ndarray) -> tuple[np.ndarray, float]:
 #: of this radius (pixels at 128²) fits; thinner disagreements are the prior's own misfit
 GAP_RADIUS_PX = 2.5
 #: ... and the filled region reaches this much further (pixels at 128²): to the rims, and
-#: into the corners of a square gap ((√2 − 1) × the radius = 1.04 px from the erosion's
-#: rounded ones); measured on the repair bench: 0.5 px erase 0.412, 1.0 0.382, 1.5 0.431
+#: into the corners of a square gap ((√2 − 1) × the radius from the erosion's rounded
+#: ones); the value was chosen on the repair bench (docs/repair.md: radius and growth)
 GAP_GROW_PX = 1.1
 
 

@@ -130,9 +130,9 @@ def resumed_settings(out: Path, config_cls, explicit: dict, what: str,
                      check=None) -> tuple[dict, dict]:
     """For a resume: the run's saved ``config.json`` and the ``config_cls`` fields to build
     its config from — the run's own values, except those in ``explicit`` (what the user
-    gave again, e.g. more steps or another learning rate).  ``data``, ``out`` and ``model`` are left to the
-    caller: a run trains in the --out it is given (a copied run folder once trained into
-    the folder its config.json named).  ``check(saved)`` may raise on a bad file."""
+    gave again, e.g. more steps or another learning rate).  ``data``, ``out`` and
+    ``model`` are left to the caller: a run trains in the --out it is given, wherever the
+    folder was first made.  ``check(saved)`` may raise on a bad file."""
     import dataclasses
     import json
     try:

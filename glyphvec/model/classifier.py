@@ -1,15 +1,16 @@
 """Training the letter classifier on its own: ``glyphvec train-classifier``.
 
 The classifier trained beside the predictor (``conv4``) saw each glyph exactly as stored and
-stopped improving at about 96 % on held-out families.  This run trains a larger residual
-classifier (:class:`glyphvec.model.ResClassifier`) with augmentation that mimics what users
+stopped improving early (docs/training.md).  This run trains a larger residual
+classifier (:class:`glyphvec.model.network.ResClassifier`) with augmentation that mimics what users
 feed the recognition step (other stroke weights, slants, proportions, small offsets, blur,
 noise, missing blobs), with only the classifier's parameters optimised: the predictor of
 the ``--init`` model is copied unchanged, so RUN/model.safetensors is that model with a new
 classifier.  ``glyphvec model combine`` puts the classifier on another predictor.
 
 Checkpoints, resume (exact: the augmentation of step s is drawn from a generator seeded by
-``(seed, s)``), the CSV log and the time limit work as in ``glyphvec train``.
+``(seed, s)``), the CSV log and the time limit are the shared loop's
+(:mod:`glyphvec.model.loop`), as for ``glyphvec train``.
 """
 from __future__ import annotations
 

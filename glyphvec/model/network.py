@@ -169,8 +169,8 @@ class GlyphNet(nn.Module):
         nn.init.constant_(self.head_strokes.bias, -4.0)  # thin strokes at the start
         P, N, M = template_tensors(cfg.alphabet, cfg.templates, cfg.max_curves, template_dir)
         if cfg.classifier and cfg.classifier_arch not in CLASSIFIERS:
-            raise ValueError(f"classifier {cfg.classifier_arch!r}: one of "
-                             f"{', '.join(CLASSIFIERS)}")
+            raise GlyphvecError(f"classifier {cfg.classifier_arch!r}: one of "
+                                f"{', '.join(CLASSIFIERS)}")
         self.classifier = CLASSIFIERS[cfg.classifier_arch](L, cfg.res) if cfg.classifier \
             else None
         self.register_buffer("tpl_points", P)
