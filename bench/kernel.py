@@ -21,7 +21,8 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 import torch  # noqa: E402
 
-from glyphvec import fields, losses  # noqa: E402
+from glyphvec.geometry import fields  # noqa: E402
+from glyphvec.model import losses  # noqa: E402
 from glyphvec.geometry.curves import segments_from_points  # noqa: E402
 from glyphvec.geometry.frame import pixel_grid  # noqa: E402
 from glyphvec.model.templates import letter_templates  # noqa: E402

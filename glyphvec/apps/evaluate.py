@@ -133,3 +133,22 @@ def markdown(res: dict, title: str) -> str:
     for ch, v in res["per_letter"].items():
         lines.append(f"| {ch} | {v['chamfer_px']:.3f} | {v['iou']:.4f} | {v['n']} |")
     return "\n".join(lines) + "\n"
+
+
+def split_faces(data: Path, split: str, cls: str | None = None) -> list[tuple]:
+    """The faces of a dataset's ``split`` ("val" or "train"), of class ``cls`` when given,
+    duplicates left out, as ``evaluate`` items (file, face index, location, class)."""
+    import json
+    faces = json.loads((data / "faces.json").read_text())["faces"]
+    index = json.loads((data / "index.json").read_text())
+    dups = set(index.get("duplicate_faces", []))
+    return [(Path(f["file"]), f["face_index"], f["location"], f["cls"])
+            for k, f in enumerate(faces) if f["split"] == split and k not in dups
+            and (cls is None or f["cls"] == cls)]
+
+
+def spread(items: list, limit: int | None) -> list:
+    """At most ``limit`` of ``items``, evenly spaced, so that a limit still spans the list."""
+    if limit and len(items) > limit:
+        return [items[int(i)] for i in np.linspace(0, len(items) - 1, limit)]
+    return items

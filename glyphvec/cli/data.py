@@ -7,6 +7,7 @@ from pathlib import Path
 
 import click
 
+from glyphvec.constants import RES
 from glyphvec.cli.common import Ctx, check_out_dir, fail, handle_errors, log, parse_letters
 
 
@@ -16,7 +17,7 @@ from glyphvec.cli.common import Ctx, check_out_dir, fail, handle_errors, log, pa
 @click.option("-o", "--output", "out", required=True, type=click.Path(path_type=Path),
               help="Folder; writes OUT/<font stem>/<letter>.png and .npy.")
 @click.option("--letters", default=None, help="Characters, e.g. A-Z or A,B,C (default A-Z).")
-@click.option("--res", default=128, show_default=True, help="Raster size in pixels.")
+@click.option("--res", default=RES, show_default=True, help="Raster size in pixels.")
 @click.option("--field/--no-field", default=True, show_default=True,
               help="Also write the exact target distance field (pixels) as .npy.")
 @click.option("--font-number", default=0, show_default=True, help="Face in a TTC/OTC.")
@@ -90,7 +91,7 @@ def templates_fit(font, letters, topology, font_number, out):
                                           "topology": list(tp)})
         p = save_template(t, out)
         log(f"{p}: {ch} {','.join(map(str, tp))}, "
-            f"error {template_error(t, oc) * 128:.2f} px at 128²")
+            f"error {template_error(t, oc) * RES:.2f} px at 128²")
 
 
 @templates.command("simple")
@@ -143,7 +144,7 @@ def dataset_fetch(out, no_debian, no_pypi):
 @click.argument("sources", nargs=-1, required=True, type=click.Path(path_type=Path))
 @click.option("-o", "--output", "out", required=True, type=click.Path(path_type=Path))
 @click.option("--letters", default=None, help="Characters (default A-Z).")
-@click.option("--res", default=128, show_default=True, help="Raster size.")
+@click.option("--res", default=RES, show_default=True, help="Raster size.")
 @click.option("--field-res", default=64, show_default=True, help="Target field (loss) grid.")
 @click.option("--jobs", default=1, show_default=True, help="Worker processes.")
 @click.option("--limit", default=None, type=int, help="Take only the first N faces.")

@@ -103,22 +103,15 @@ def vectorize(inputs, out, letters, letter, model, device, font_number, location
 def eval_cmd(fonts, model, against, letters, split, data, cls, limit, json_out, md_out,
              device, refine_steps, no_refine, max_error):
     """Score vectorisation against the fonts' own outlines (docs/design.md, Metric)."""
-    import numpy as np
-    from glyphvec.apps.evaluate import evaluate, print_table
+    from glyphvec.apps.evaluate import evaluate, print_table, split_faces, spread
     items = [(Path(f), 0, {}, "") for f in fonts]
     if split:
         if not data:
             raise click.UsageError("--split needs --data")
-        faces = json.loads((Path(data) / "faces.json").read_text())["faces"]
-        index = json.loads((Path(data) / "index.json").read_text())
-        dups = set(index.get("duplicate_faces", []))
-        items += [(Path(f["file"]), f["face_index"], f["location"], f["cls"])
-                  for k, f in enumerate(faces) if f["split"] == split and k not in dups
-                  and (cls is None or f["cls"] == cls)]
+        items += split_faces(Path(data), split, cls)
     if not items:
         raise click.UsageError("give fonts, or --split with --data")
-    if limit and len(items) > limit:  # evenly spaced, so a limit still spans the list
-        items = [items[int(i)] for i in np.linspace(0, len(items) - 1, limit)]
+    items = spread(items, limit)
     res = evaluate(items, model, against, parse_letters(letters) if letters else None, device,
                    log=log, refine_steps=0 if no_refine else refine_steps,
                    max_error=max_error)

@@ -80,7 +80,7 @@ class LetterClassifier(nn.Module):
     as input, so it cannot be asked).  Four stride-2 conv layers on the raster pooled to
     64², then 256 hidden units; trained with cross-entropy beside the predictor."""
 
-    def __init__(self, n_letters: int, res: int = 128):
+    def __init__(self, n_letters: int, res: int = RES):
         super().__init__()
         chans, layers, cin = (32, 64, 128, 128), [nn.AvgPool2d(2)], 1
         for c in chans:
@@ -103,7 +103,7 @@ class ResClassifier(nn.Module):
 
     WIDTHS = (32, 64, 128, 256)
 
-    def __init__(self, n_letters: int, res: int = 128):
+    def __init__(self, n_letters: int, res: int = RES):
         super().__init__()
         if res % 64:
             raise ValueError(f"the residual classifier needs a raster of 64·k pixels, not {res}")
