@@ -23,7 +23,8 @@ def test_vectorize_font_and_image(tiny_model, quad_font, tmp_path):
     ufo = ufoLib2.Font.open(out / "Quad-Regular.ufo", validate=True)
     d = next(g for g in ufo if g.unicodes == [ord("D")])
     assert len(d.contours) == 2 and d.width == 800
-    assert all(p.type in ("qcurve", None) for c in d.contours for p in c.points)
+    # quadratics, and lines where a curve is exactly straight
+    assert all(p.type in ("qcurve", "line", None) for c in d.contours for p in c.points)
     doc = json.loads((out / "Quad-Regular" / "curves.json").read_text())
     assert [g["character"] for g in doc["glyphs"]] == ["D", "O"]
     assert doc["glyphs"][0]["loop_sizes"] == [15, 4]

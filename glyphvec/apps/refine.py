@@ -76,9 +76,14 @@ def _normals_at(seg, idx, t):
 
 
 def refine_points(points, nxt, mask, outlines, cfg: RefineConfig | None = None,
-                  return_loss: bool = False):
+                  return_loss: bool = False, proj=None, snapshots=()):
     """Core: ``points`` (B, C, 2, 2), ``nxt``/``mask`` (B, C) → refined points (numpy),
-    and with ``return_loss`` the last step's loss per sample (canvas units)."""
+    and with ``return_loss`` the last step's loss per sample (canvas units).
+
+    ``proj`` (B, C, 2, 2, 2): after every step each point is put back on the affine set
+    through its starting position that the projection spans (a fixed corner, a straight
+    edge's line).  ``snapshots``: steps after which the points are recorded; then a list of
+    (step, points) is returned as well (last)."""
     cfg = cfg or RefineConfig()
     dt = torch.float64
     p = torch.tensor(points, dtype=dt, requires_grad=True)
@@ -96,6 +101,9 @@ def refine_points(points, nxt, mask, outlines, cfg: RefineConfig | None = None,
     tk = (torch.arange(K, dtype=dt) + 0.5) / K
     opt = torch.optim.Adam([p], lr=cfg.lr)
     B, C = mask_t.shape
+    anchor = p.detach().clone()
+    proj_t = torch.as_tensor(np.asarray(proj), dtype=dt) if proj is not None else None
+    shots = []
     m = mask_t.to(dt)
     for step in range(cfg.steps):
         for g in opt.param_groups:
@@ -128,7 +136,15 @@ def refine_points(points, nxt, mask, outlines, cfg: RefineConfig | None = None,
         with torch.no_grad():
             p.grad[~mask_t] = 0
         opt.step()
-    return (p.detach().numpy(), last.numpy()) if return_loss else p.detach().numpy()
+        if proj_t is not None:
+            with torch.no_grad():
+                p.copy_(anchor + torch.einsum("bcpij,bcpj->bcpi", proj_t, p - anchor))
+        if step + 1 in snapshots:
+            shots.append((step + 1, p.detach().numpy().copy()))
+    out = (p.detach().numpy(), last.numpy()) if return_loss else p.detach().numpy()
+    if snapshots:
+        return (*out, shots) if return_loss else (out, shots)
+    return out
 
 
 #: A glyph whose refined loss (≈ the two directional mean distances, canvas units) is above
@@ -247,15 +263,59 @@ def adaptive(curves: list[CurveSet], outlines, max_error_px: float,
     return cur
 
 
+#: The polish after the fit by correspondence (:func:`refine_clean`): fewer and smaller
+#: steps than from the network's curves, which are far from the outline; the state kept is
+#: the last of these snapshots whose outline is clean.
+POLISH_STEPS = 100
+POLISH_LR = 3e-3
+POLISH_SNAPSHOTS = 4
+
+
+def refine_clean(curves: list[CurveSet], outlines, steps: int = POLISH_STEPS,
+                 max_error: float | None = None, max_curves: int = 96) -> list[CurveSet]:
+    """Refinement that keeps the outline right (docs/accuracy.md, structure): the curves
+    fitted to their outlines by correspondence (:func:`glyphvec.geometry.fitting.fit`: the
+    on-curve points in order along the outline, on its corners, straight edges straight;
+    with ``max_error``, split until each curve is within it), then polished by the surface
+    loss with corners and straight edges held.  The polish is recorded at a few steps and
+    each glyph keeps the last recorded state that :mod:`glyphvec.geometry.structure` finds
+    clean (the fit itself when none is)."""
+    from glyphvec.geometry.fitting import fit_constrained
+    from glyphvec.geometry.structure import problems
+    if not curves:
+        return curves
+    done = [fit_constrained(cs, o, max_error, max_curves) for cs, o in zip(curves, outlines)]
+    fitted = [d[0] for d in done]
+    if steps <= 0:
+        return fitted
+    pts, nxt, mask = _pack(fitted)
+    proj = np.broadcast_to(np.eye(2), pts.shape[:3] + (2, 2)).copy()
+    for i, (_, pr) in enumerate(done):
+        proj[i, :len(pr)] = pr
+    every = max(1, steps // POLISH_SNAPSHOTS)
+    marks = sorted({min(steps, every * k) for k in range(1, POLISH_SNAPSHOTS + 1)} | {steps})
+    _, shots = refine_points(pts, nxt, mask, outlines, RefineConfig(steps=steps, lr=POLISH_LR),
+                             proj=proj, snapshots=tuple(marks))
+    out = []
+    for i, cs in enumerate(fitted):
+        keep = cs
+        for _, snap in reversed(shots):
+            cand = CurveSet(snap[i, :cs.topology.n_curves], cs.topology, None, cs.transform,
+                            cs.character, cs.template, cs.origin)
+            if not problems(cand.outline()):
+                keep = cand
+                break
+        out.append(keep)
+    return out
+
+
 def refined(curves, targets, steps: int | None, max_error: float | None = None,
             max_curves: int = 96, pred=None):
-    """The curves refined against their targets (canvas outlines); ``steps=0``: as given.
-    With ``max_error`` (pixels at 128²), curves are split until each is within it.  With
-    ``pred``, a glyph stuck in a poor fit is retried from its template."""
-    cfg = RefineConfig() if steps is None else RefineConfig(steps=steps)
-    if cfg.steps <= 0:
+    """The curves refined against their targets (canvas outlines) so that they stay right
+    as outlines (:func:`refine_clean`); ``steps=0``: as given, ``None``: the default
+    polish.  With ``max_error`` (pixels at 128²), curves are split until each is within
+    it.  ``pred`` is accepted for the callers' sake (the fit needs no template retry)."""
+    steps = POLISH_STEPS if steps is None else steps
+    if steps <= 0 and not max_error:
         return curves
-    tpl = [pred.template(cs.character) for cs in curves] if pred is not None else None
-    if max_error:
-        return adaptive(curves, targets, max_error, cfg, max_curves, templates=tpl)
-    return refine(curves, targets, cfg, templates=tpl)
+    return refine_clean(curves, targets, steps, max_error, max_curves)

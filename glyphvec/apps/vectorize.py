@@ -46,7 +46,8 @@ def vectorize_font(pred, path: Path, out: Path, letters: str, force: bool,
     curves = refined(curves, [s.outline for s in samples], refine_steps, max_error,
                      pred=pred)
     info = src.info
-    glyphs = [(s.char, cs.outline("source"), s.advance) for s, cs in zip(samples, curves)]
+    glyphs = [(s.char, written_outline(cs), s.advance) for s, cs in zip(samples, curves)]
+    failed += _structure_warnings(path, [(ch, o) for ch, o, _ in glyphs])
     if "ufo" in formats:
         write_ufo(build_ufo(glyphs, info), ufo_path, overwrite=force)
     if fonts_out:
@@ -97,15 +98,38 @@ def vectorize_image(pred, path: Path, out: Path, letter: str | None, force: bool
         if target.contours:
             cs = refined([cs], [target], refine_steps, max_error, pred=pred)[0]
     outline = cs.outline("source")  # image pixels, y down
+    notes = _structure_warnings(path, [(cs.character, outline)])
     if "svg" in formats:
         write_svg(svg_path, glyph_svg(outline, image_size=s.size))
     if "json" in formats:
         write_json(json_path, image_document(path, s.size, s.inverted, confidence,
                                              pred.identity(), cs))
-    r = {"glyphs": 1, "failed": []}
+    r = {"glyphs": 1, "failed": notes}
     if confidence is not None:
         r["note"] = f"{path}: recognised {ch!r} (confidence {confidence:.2f}); --letter overrides"
     return r
+
+
+def written_outline(cs):
+    """A font glyph's outline as vectorize writes it: in font units on the font's own grid
+    (integers), as a font editor and a compiler want, unless rounding would make a clean
+    outline unclean (two curves closer than a unit), where it keeps its fractions."""
+    from glyphvec.geometry.structure import problems
+    exact = cs.outline("source")
+    grid = exact.rounded()
+    return grid if not problems(grid) or problems(exact) else exact
+
+
+def _structure_warnings(path, glyphs) -> list[str]:
+    """One message per glyph whose outline, as written, is not clean (a fold, a contour
+    crossing itself or another: :mod:`glyphvec.geometry.structure`); [] when all are."""
+    from glyphvec.geometry.structure import problems
+    out = []
+    for ch, outline in glyphs:
+        bad = problems(outline)
+        if bad:
+            out.append(str(GlyphvecError(f"outline is not clean ({'; '.join(bad)})", path, ch)))
+    return out
 
 
 def classify_inputs(paths) -> list[tuple[str, Path]]:

@@ -49,6 +49,10 @@ class Outline:
                     pen.qCurveTo(tuple(p1), tuple(p2))
             pen.closePath()
 
+    def rounded(self, grid: float = 1.0) -> "Outline":
+        """Every point on the nearest multiple of ``grid`` (font units: integers)."""
+        return Outline([np.round(c / grid) * grid for c in self.contours])
+
     def transformed(self, t) -> "Outline":
         """Apply a ``frame.Transform`` (or anything with ``apply``) to every point."""
         return Outline([t.apply(c) for c in self.contours])

@@ -1,0 +1,91 @@
+"""Outlines right as outlines: for network, refined and adaptive output, on held-out faces,
+the share of clean glyphs (glyphvec.geometry.structure, on the outline as written: font
+units rounded to integers), the share of the source's corners (turn > 30°) within 0.5 px of
+an on-curve point, Chamfer px and IoU (the metric), and the time per font.
+
+    python bench/clean.py FONT... [--max-error 0.25] [--markdown OUT.md]
+
+Held-out faces: fonts kept outside the training corpus, e.g. Debian's fonts-lato,
+fonts-open-sans, fonts-roboto-unhinted, ... (`apt-get download` + `dpkg-deb -x`; the list
+used is in docs/accuracy.md).
+"""
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+
+from glyphvec.apps.predict import Predictor  # noqa: E402
+from glyphvec.apps.refine import refined  # noqa: E402
+from glyphvec.apps.vectorize import written_outline  # noqa: E402
+from glyphvec.constants import RES  # noqa: E402
+from glyphvec.geometry.fitting import sample_contour  # noqa: E402
+from glyphvec.geometry.metrics import chamfer_px, iou  # noqa: E402
+from glyphvec.geometry.structure import problems  # noqa: E402
+from glyphvec.inputs.canvas import sample_letters  # noqa: E402
+from glyphvec.inputs.fonts import FontSource  # noqa: E402
+
+
+def corners_hit(truth, cs, tol_px: float = 0.5) -> tuple[int, int]:
+    """(corners of ``truth`` within ``tol_px`` of an on-curve point of ``cs``, corners)."""
+    on = cs.points[:, 0]
+    hit = total = 0
+    for c in truth.contours:
+        ct = sample_contour(c)
+        pts = ct.pts[ct.corner]
+        total += len(pts)
+        if len(pts):
+            d = np.linalg.norm(pts[:, None] - on[None], axis=-1).min(1) * RES
+            hit += int((d <= tol_px).sum())
+    return hit, total
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("fonts", nargs="+", type=Path)
+    ap.add_argument("--max-error", type=float, default=0.25)
+    ap.add_argument("--markdown", type=Path)
+    args = ap.parse_args()
+    pred = Predictor()
+    modes = {"network": (0, None), "refined": (None, None), "adaptive": (None, args.max_error)}
+    acc = {m: {"clean": 0, "n": 0, "hit": 0, "corners": 0, "ch": [], "iou": [], "t": []}
+           for m in modes}
+    for f in args.fonts:
+        S, _ = sample_letters(FontSource(f), pred.alphabet)
+        for m, (steps, me) in modes.items():
+            t0 = time.perf_counter()
+            cur = pred.curves([s.raster for s in S], [s.char for s in S],
+                              [s.transform for s in S])
+            out = refined(cur, [s.outline for s in S], steps, me)
+            a = acc[m]
+            a["t"].append(time.perf_counter() - t0)
+            for s, cs in zip(S, out):
+                a["n"] += 1
+                a["clean"] += not problems(written_outline(cs))
+                h, c = corners_hit(s.outline, cs)
+                a["hit"] += h
+                a["corners"] += c
+                a["ch"].append(chamfer_px(s.outline, cs.outline()))
+                a["iou"].append(iou(s.outline, cs.outline()))
+        print(f"{f.name}: done", file=sys.stderr)
+    lines = [f"{len(args.fonts)} faces, {acc['network']['n']} glyphs; adaptive: --max-error "
+             f"{args.max_error}", "",
+             "| output | clean glyphs | corners on a point (≤ 0.5 px) | Chamfer px | IoU | "
+             "s per font |", "| --- | --- | --- | --- | --- | --- |"]
+    for m, a in acc.items():
+        lines.append(f"| {m} | {100 * a['clean'] / a['n']:.1f} % | "
+                     f"{100 * a['hit'] / max(a['corners'], 1):.1f} % | {np.mean(a['ch']):.3f} | "
+                     f"{np.mean(a['iou']):.4f} | {np.mean(a['t']):.2f} |")
+    text = "\n".join(lines)
+    print(text)
+    if args.markdown:
+        args.markdown.write_text(text + "\n")
+
+
+if __name__ == "__main__":
+    main()

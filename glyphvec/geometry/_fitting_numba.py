@@ -1,0 +1,107 @@
+"""Compiled inner loops of :mod:`glyphvec.geometry.fitting` (numba): the least-squares fit
+of one piece of a sampled contour, and the slide of on-curve points between neighbours.
+Same mathematics as the numpy versions there, which the tests compare them with."""
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+
+@njit(cache=True)
+def piece_fit(pts, M, i0, i1, reparam):
+    """Control point (bx, by) and squared error sum of the least-squares quadratic from
+    sample ``i0`` to ``i1`` (inclusive, indices modulo ``M``) of ``pts``."""
+    n = i1 - i0 + 1
+    ax, ay = pts[i0 % M, 0], pts[i0 % M, 1]
+    cx, cy = pts[i1 % M, 0], pts[i1 % M, 1]
+    if n < 3:
+        return 0.5 * (ax + cx), 0.5 * (ay + cy), 0.0
+    t = np.empty(n)
+    t[0] = 0.0
+    for j in range(1, n):
+        p, q = pts[(i0 + j) % M], pts[(i0 + j - 1) % M]
+        t[j] = t[j - 1] + np.sqrt((p[0] - q[0]) ** 2 + (p[1] - q[1]) ** 2)
+    total = t[n - 1]
+    if total <= 0.0:
+        return 0.5 * (ax + cx), 0.5 * (ay + cy), 0.0
+    for j in range(n):
+        t[j] /= total
+    bx = by = 0.0
+    for it in range(reparam + 1):
+        sw = sx = sy = 0.0
+        for j in range(n):
+            tj = t[j]
+            w = 2.0 * (1.0 - tj) * tj
+            u0, u2 = (1.0 - tj) ** 2, tj * tj
+            qx, qy = pts[(i0 + j) % M, 0], pts[(i0 + j) % M, 1]
+            sx += w * (qx - u0 * ax - u2 * cx)
+            sy += w * (qy - u0 * ay - u2 * cy)
+            sw += w * w
+        if sw < 1e-18:
+            sw = 1e-18
+        bx, by = sx / sw, sy / sw
+        if it == reparam:
+            break
+        for j in range(1, n - 1):  # one Newton step of each sample's parameter
+            tj = t[j]
+            w = 2.0 * (1.0 - tj) * tj
+            u0, u2 = (1.0 - tj) ** 2, tj * tj
+            px = u0 * ax + w * bx + u2 * cx - pts[(i0 + j) % M, 0]
+            py = u0 * ay + w * by + u2 * cy - pts[(i0 + j) % M, 1]
+            dx = 2.0 * (1.0 - tj) * (bx - ax) + 2.0 * tj * (cx - bx)
+            dy = 2.0 * (1.0 - tj) * (by - ay) + 2.0 * tj * (cy - by)
+            ddx, ddy = 2.0 * (ax - 2.0 * bx + cx), 2.0 * (ay - 2.0 * by + cy)
+            g = px * dx + py * dy
+            h = dx * dx + dy * dy + px * ddx + py * ddy
+            if h < 1e-18:
+                h = 1e-18
+            tn = tj - g / h
+            t[j] = min(max(tn, 0.0), 1.0)
+    err = 0.0
+    for j in range(n):
+        tj = t[j]
+        w = 2.0 * (1.0 - tj) * tj
+        u0, u2 = (1.0 - tj) ** 2, tj * tj
+        ex = pts[(i0 + j) % M, 0] - u0 * ax - u2 * cx - w * bx
+        ey = pts[(i0 + j) % M, 1] - u0 * ay - u2 * cy - w * by
+        err += ex * ex + ey * ey
+    return bx, by, err
+
+
+@njit(cache=True)
+def slide(pts, corner, idx, passes, tries, reparam):
+    """Move the on-curve points at sample ``idx`` (unwrapped, increasing, one turn) that
+    are not on corners between their neighbours to lower the fit error of their curves."""
+    M, n = pts.shape[0], idx.shape[0]
+    idx = idx.copy()
+    if n < 3:
+        return idx
+    for _ in range(passes):
+        moved = False
+        for k in range(n):
+            if corner[idx[k] % M]:
+                continue
+            lo = idx[k - 1] if k > 0 else idx[n - 1] - M
+            hi = idx[k + 1] if k + 1 < n else idx[0] + M
+            if hi - lo < 3:
+                continue
+            cur = piece_fit(pts, M, lo, idx[k], reparam)[2] + \
+                piece_fit(pts, M, idx[k], hi, reparam)[2]
+            best, best_s = cur, idx[k]
+            for r in range(tries):
+                s = lo + 1 + int(round((hi - lo - 2) * r / max(tries - 1, 1)))
+                if s == idx[k]:
+                    continue
+                e = piece_fit(pts, M, lo, s, reparam)[2] + piece_fit(pts, M, s, hi, reparam)[2]
+                if e < best - 1e-15:
+                    best, best_s = e, s
+            if best_s != idx[k]:
+                idx[k] = best_s
+                moved = True
+        if not moved:
+            break
+    base = idx[0]
+    for k in range(n):
+        if idx[k] < base:
+            idx[k] += M
+    return idx

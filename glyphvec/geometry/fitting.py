@@ -1,0 +1,399 @@
+"""Refinement by correspondence: the network's curves fitted to the exact outline so that the
+result is right as an outline (docs/design.md, Export; docs/accuracy.md, structure).
+
+The gradient refinement compared point sets (curve samples against outline samples): a loss
+that is blind to the order in which the curves run, so spare curves along a straight stem
+could fold back over each other at no cost.  Here the order is part of the method:
+
+1. Each loop of the prediction is matched to a contour of the target (the assignment with
+   the least mean distance), and the contour is walked in the loop's own direction.
+2. The loop's on-curve points are placed *on* the contour, in order, one turn in all: a
+   dynamic programme over positions along the contour keeps each point near where the
+   network put it (the correspondence that makes curve k the same part of the letter in
+   every font) and puts on-curve points on the contour's corners (a turn over 30°), a
+   penalty for each corner that falls inside a curve.
+3. Each curve's control point is the least-squares fit of its piece of the contour (fixed
+   ends, chord-length parameters): a straight piece gives a straight curve, exactly along a
+   vertical or horizontal source edge.  The points that are not on corners then slide
+   between their neighbours to lower the fit error of the two curves they join.
+
+On-curve points advance along the true outline by construction, so a curve cannot double
+back; :mod:`glyphvec.geometry.structure` checks the result.  Adaptive splitting
+(``max_error_px``) inserts on-curve points where a piece is fitted worst.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from glyphvec.constants import RES
+from glyphvec.geometry.curves import CurveSet, Topology
+
+#: a turn of the contour's tangent above this (degrees) is a corner
+CORNER_DEG = 30.0
+#: target samples per pixel of contour length (at 128²)
+SAMPLES_PER_PX = 4.0
+#: dynamic programme: at most this many candidate positions per contour (plus corners)
+DP_CANDIDATES = 240
+#: penalty for a corner left inside a curve, against the squared distance (px²) from where
+#: the network put an on-curve point
+CORNER_PENALTY = 400.0
+#: slide passes over the points that are not on corners, and positions tried per point
+SLIDE_PASSES = 6
+SLIDE_TRIES = 20
+#: Newton re-parametrisations of a piece's samples in its least-squares fit
+REPARAM = 2
+
+
+@dataclass
+class Contour:
+    """One target contour, densely sampled by arc length (canvas units)."""
+    pts: np.ndarray  # (M, 2), the first sample of every source segment included
+    corner: np.ndarray  # (M,) bool: an on-curve point belongs here
+    area: float  # signed area (shoelace on the samples)
+    line: np.ndarray | None = None  # (M, 2): unit direction of the straight source edge a
+    # sample lies on (its segment's, or at a joint the straight neighbour's), else zeros
+
+    def reversed(self) -> "Contour":
+        """The same contour walked the other way (a corner stays on its sample)."""
+        line = None if self.line is None else self.line[::-1].copy()
+        return Contour(self.pts[::-1].copy(), self.corner[::-1].copy(), -self.area, line)
+
+    def __len__(self) -> int:
+        return len(self.pts)
+
+
+def _signed_area(p: np.ndarray) -> float:
+    x, y = p[:, 0], p[:, 1]
+    return 0.5 * float(np.dot(x, np.roll(y, -1)) - np.dot(np.roll(x, -1), y))
+
+
+def sample_contour(segs: np.ndarray, per_unit: float = SAMPLES_PER_PX * RES) -> Contour:
+    """(N, 3, 2) closed chain of quadratics → dense samples, corners marked at the joints
+    where the tangent turns more than ``CORNER_DEG``."""
+    a, b, c = segs[:, 0], segs[:, 1], segs[:, 2]
+    chord = np.linalg.norm(b - a, axis=1) + np.linalg.norm(c - b, axis=1)
+    keep = chord > 1e-12
+    a, b, c = a[keep], b[keep], c[keep]
+    chord = chord[keep]
+    pts, corner = [], []
+    d_in = np.where((np.linalg.norm(b - a, axis=1) > 1e-12)[:, None], b - a, c - a)
+    d_out = np.where((np.linalg.norm(c - b, axis=1) > 1e-12)[:, None], c - b, c - a)
+    cos_lim = np.cos(np.radians(CORNER_DEG))
+    ac = c - a
+    L = np.linalg.norm(ac, axis=1)
+    off = np.abs(ac[:, 0] * (b - a)[:, 1] - ac[:, 1] * (b - a)[:, 0]) / np.maximum(L, 1e-18)
+    straight = (L > 1e-12) & (off <= 1e-9 * np.maximum(L, 1.0))
+    dirs = np.where(straight[:, None], ac / np.maximum(L, 1e-18)[:, None], 0.0)
+    lines = []
+    for i in range(len(a)):
+        n = max(1, int(np.ceil(chord[i] * per_unit)))
+        t = (np.arange(n) / n)[:, None]
+        pts.append((1 - t) ** 2 * a[i] + 2 * (1 - t) * t * b[i] + t ** 2 * c[i])
+        u, v = d_out[i - 1], d_in[i]
+        cos = float(np.dot(u, v) / max(np.linalg.norm(u) * np.linalg.norm(v), 1e-18))
+        flags = np.zeros(n, bool)
+        flags[0] = cos < cos_lim
+        corner.append(flags)
+        ln = np.repeat(dirs[i][None], n, 0)
+        if not straight[i] and straight[i - 1] and not flags[0]:
+            ln[0] = dirs[i - 1]  # a smooth joint where a straight edge ends
+        lines.append(ln)
+    p = np.concatenate(pts) if pts else np.zeros((0, 2))
+    return Contour(p, np.concatenate(corner) if corner else np.zeros(0, bool),
+                   _signed_area(p) if len(p) > 2 else 0.0,
+                   np.concatenate(lines) if lines else np.zeros((0, 2)))
+
+
+def _piece(ct: Contour, i0: int, i1: int) -> np.ndarray:
+    """Samples from index ``i0`` to ``i1`` inclusive, walking forward (indices unwrapped)."""
+    M = len(ct)
+    return ct.pts[np.arange(i0, i1 + 1) % M]
+
+
+def fit_piece(q: np.ndarray) -> tuple[np.ndarray, float]:
+    """The control point of the quadratic from q[0] to q[-1] that fits the samples ``q``
+    best in least squares (chord-length parameters), and the fit's squared error sum."""
+    a, c = q[0], q[-1]
+    if len(q) < 3:
+        return 0.5 * (a + c), 0.0
+    d = np.r_[0.0, np.cumsum(np.linalg.norm(np.diff(q, axis=0), axis=1))]
+    if d[-1] <= 0:
+        return 0.5 * (a + c), 0.0
+    t = d / d[-1]
+    for it in range(REPARAM + 1):
+        w = 2 * (1 - t) * t
+        rhs = q - ((1 - t) ** 2)[:, None] * a - (t ** 2)[:, None] * c
+        b = (w[:, None] * rhs).sum(0) / max(float((w * w).sum()), 1e-18)
+        if it == REPARAM:
+            break
+        # the samples' parameters: one Newton step towards their closest points
+        p = ((1 - t) ** 2)[:, None] * a + w[:, None] * b + (t ** 2)[:, None] * c
+        d1 = 2 * (1 - t)[:, None] * (b - a) + 2 * t[:, None] * (c - b)
+        d2 = 2 * (a - 2 * b + c)
+        r = p - q
+        g = (r * d1).sum(1)
+        h = (d1 * d1).sum(1) + (r * d2).sum(1)
+        t = np.clip(t - g / np.where(h > 1e-18, h, 1e-18), 0.0, 1.0)
+        t[0], t[-1] = 0.0, 1.0
+    err = rhs - w[:, None] * b
+    return b, float((err * err).sum())
+
+
+def _fit_err(ct: Contour, i0: int, i1: int) -> float:
+    return fit_piece(_piece(ct, i0, i1))[1]
+
+
+def place_points(ct: Contour, guess: np.ndarray) -> np.ndarray:
+    """Sample indices (unwrapped, increasing, within one turn) for the on-curve points
+    ``guess`` (n, 2) of a loop walked in the contour's direction: near the guesses, on the
+    corners (dynamic programme, see the module's docstring)."""
+    M, n = len(ct), len(guess)
+    step = max(1, M // DP_CANDIDATES)
+    cand = np.unique(np.r_[np.arange(0, M, step), np.nonzero(ct.corner)[0]])
+    if len(cand) < n:  # a tiny contour: every sample is a candidate
+        cand = np.arange(M)
+    if len(cand) < n:
+        return np.sort(np.linspace(0, M, n, endpoint=False).astype(int))
+    px2 = (RES ** 2)
+    unary = ((guess[:, None, :] - ct.pts[cand][None]) ** 2).sum(-1) * px2  # (n, K) px²
+    K = len(cand)
+    is_corner = ct.corner[cand].astype(float)
+    best = (np.inf, None)
+    starts = np.argsort(unary[0])[:6]
+    corner_starts = np.nonzero(is_corner)[0]
+    if len(corner_starts):  # also the corner nearest the first guess
+        starts = np.unique(np.r_[starts, corner_starts[np.argmin(unary[0, corner_starts])]])
+    for m0 in starts:
+        order = (np.arange(K) + m0) % K  # candidates walked from the start, one turn
+        cc = np.r_[0.0, np.cumsum(is_corner[order])]  # corners among order[:x]
+        u = unary[:, order]
+        cost = np.full(K, np.inf)
+        cost[0] = u[0, 0]
+        back = np.zeros((n, K), np.int64)
+        for k in range(1, n):
+            # cost[m] = u[k, m] + λ·(corners strictly between m' and m) + cost[m'], m' < m
+            val = cost - CORNER_PENALTY * cc[1:]  # corners strictly after m' counted later
+            pm = np.minimum.accumulate(val)
+            prev = np.r_[np.inf, pm[:-1]]  # min over m' < m
+            first_min = np.where(val < prev, np.arange(K), 0)  # where a new minimum starts
+            arg = np.r_[0, np.maximum.accumulate(first_min)[:-1]]  # its argmin, m' < m
+            new = u[k] + CORNER_PENALTY * cc[:-1] + prev
+            new[0] = np.inf
+            back[k] = arg
+            cost = new
+        # closing curve: from the last point back to the start, one turn on
+        close = cost + CORNER_PENALTY * (cc[-1] - cc[1:])
+        m_last = int(np.argmin(close))
+        if close[m_last] < best[0]:
+            idx = [m_last]
+            for k in range(n - 1, 0, -1):
+                idx.append(int(back[k, idx[-1]]))
+            idx = idx[::-1]
+            best = (float(close[m_last]), [(int(order[j]), j) for j in idx])
+    sel = best[1]
+    first = cand[sel[0][0]]
+    out = []
+    for c_idx, j in sel:  # unwrapped sample indices from the first point
+        s = cand[c_idx]
+        out.append(s + (M if s < first else 0))
+    return np.array(out)
+
+
+def _slide(ct: Contour, idx: np.ndarray) -> np.ndarray:
+    """Move the on-curve points that are not on corners between their neighbours to lower
+    the fit error of the two curves they join."""
+    M, n = len(ct), len(idx)
+    if n < 3:
+        return idx
+    idx = idx.copy()
+    fixed = ct.corner[idx % M]
+    for _ in range(SLIDE_PASSES):
+        moved = False
+        for k in range(n):
+            if fixed[k]:
+                continue
+            lo = idx[k - 1] if k else idx[-1] - M
+            hi = idx[k + 1] if k + 1 < n else idx[0] + M
+            if hi - lo < 3:
+                continue
+            tries = np.unique(np.linspace(lo + 1, hi - 1, SLIDE_TRIES).round().astype(int))
+            errs = [_fit_err(ct, lo, s) + _fit_err(ct, s, hi) for s in tries]
+            s = int(tries[int(np.argmin(errs))])
+            cur = _fit_err(ct, lo, idx[k]) + _fit_err(ct, idx[k], hi)
+            if min(errs) < cur - 1e-15 and s != idx[k]:
+                idx[k] = s
+                moved = True
+        if not moved:
+            break
+    # indices kept in one turn from the first point
+    base = idx[0]
+    return np.where(idx < base, idx + M, idx)
+
+
+def slide(ct: Contour, idx: np.ndarray) -> np.ndarray:
+    """:func:`_slide`, compiled (glyphvec/geometry/_fitting_numba.py)."""
+    from glyphvec.geometry._fitting_numba import slide as _nb
+    return _nb(np.ascontiguousarray(ct.pts), ct.corner, np.asarray(idx, np.int64),
+               SLIDE_PASSES, SLIDE_TRIES, REPARAM)
+
+
+def _loop_points(ct: Contour, idx: np.ndarray) -> np.ndarray:
+    """(n, 2, 2) on-curve points and fitted control points of a loop at sample ``idx``."""
+    M = len(ct)
+    n = len(idx)
+    out = np.zeros((n, 2, 2))
+    for k in range(n):
+        i0, i1 = idx[k], idx[(k + 1) % n] + (M if k + 1 == n else 0)
+        q = _piece(ct, i0, i1)
+        out[k, 0] = q[0]
+        out[k, 1] = fit_piece(q)[0]
+    return out
+
+
+def _freedom(ct: Contour, idx: np.ndarray) -> np.ndarray:
+    """(n, 2, 2, 2) the projections of :func:`fit_constrained` for a loop at ``idx``."""
+    M, n = len(ct), len(idx)
+    out = np.zeros((n, 2, 2, 2))
+    line = ct.line if ct.line is not None else np.zeros((M, 2))
+    # corners are held only where the loop has a point for every one of them; where it has
+    # not (a serif face's 15 curves against its 30 corners), the polish may move them
+    hold = int(ct.corner.sum()) <= n
+    for k in range(n):
+        j = idx[k] % M
+        d = line[j]
+        if ct.corner[j] and hold:
+            pass  # stays
+        elif np.any(d):
+            out[k, 0] = np.outer(d, d)
+        else:
+            out[k, 0] = np.eye(2)
+        i1 = idx[(k + 1) % n] + (M if k + 1 == n else 0)
+        ln = line[np.arange(idx[k], max(i1, idx[k] + 1)) % M]  # the end is the next piece's
+        d = ln[0]
+        if np.any(d) and np.all(np.abs(np.abs(ln @ d) - 1) < 1e-9):
+            out[k, 1] = np.outer(d, d)
+        else:
+            out[k, 1] = np.eye(2)
+    return out
+
+
+def _piece_errors_px(ct: Contour, idx: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Per curve of a loop: the largest distance (px) of its piece's samples from the fitted
+    curve at their parameters, and the sample index where it is largest."""
+    M, n = len(ct), len(idx)
+    err, where = np.zeros(n), np.zeros(n, np.int64)
+    for k in range(n):
+        i0, i1 = idx[k], idx[(k + 1) % n] + (M if k + 1 == n else 0)
+        q = _piece(ct, i0, i1)
+        b, _ = fit_piece(q)
+        if len(q) < 3:
+            continue
+        d = np.r_[0.0, np.cumsum(np.linalg.norm(np.diff(q, axis=0), axis=1))]
+        t = (d / max(d[-1], 1e-18))[:, None]
+        fitted = (1 - t) ** 2 * q[0] + 2 * (1 - t) * t * b + t ** 2 * q[-1]
+        e = np.linalg.norm(fitted - q, axis=1) * RES
+        j = int(np.argmax(e))
+        err[k], where[k] = e[j], i0 + j
+    return err, where
+
+
+def match_loops(loops: list[np.ndarray], contours: list[Contour]) -> list[int | None]:
+    """For each predicted loop (its on-curve points), the target contour it stands for
+    (least total mean distance, each contour at most once), or None."""
+    from scipy.optimize import linear_sum_assignment
+    from scipy.spatial import cKDTree
+    if not contours:
+        return [None] * len(loops)
+    cost = np.zeros((len(loops), len(contours)))
+    trees = [cKDTree(c.pts) for c in contours]
+    for i, lp in enumerate(loops):
+        lt = cKDTree(lp)
+        for j, c in enumerate(contours):
+            cost[i, j] = trees[j].query(lp)[0].mean() + lt.query(c.pts[::4])[0].mean()
+    rows, cols = linear_sum_assignment(cost)
+    out: list[int | None] = [None] * len(loops)
+    for r, c in zip(rows, cols):
+        out[r] = int(c)
+    return out
+
+
+def fit(cs: CurveSet, target, max_error_px: float | None = None,
+        max_curves: int = 96) -> CurveSet:
+    """The curves ``cs`` fitted to ``target`` by correspondence (:func:`fit_constrained`
+    without the constraints)."""
+    return fit_constrained(cs, target, max_error_px, max_curves)[0]
+
+
+def fit_constrained(cs: CurveSet, target, max_error_px: float | None = None,
+                    max_curves: int = 96) -> tuple[CurveSet, np.ndarray]:
+    """The curves ``cs`` (canvas) fitted to the outline ``target`` (canvas) by
+    correspondence (module docstring).  Topology and curve order are kept; with
+    ``max_error_px``, curves whose piece is fitted worse than that are split (their halves
+    keep the curve's place and ``origin``) until all are within it or the glyph has
+    ``max_curves`` curves.  A loop with no contour to stand for is left as it is.
+
+    Also returns, per point, the projection (C, 2, 2, 2) onto where it may move in a later
+    polish and stay right: 0 for an on-curve point on a corner, ``d dᵀ`` for a point on a
+    straight source edge of direction ``d`` (on-curve points on it, control points of a
+    piece wholly on it), the identity otherwise."""
+    contours = [sample_contour(c) for c in target.contours]
+    contours = [c for c in contours if len(c) >= 3]
+    sizes = list(cs.topology.loop_sizes)
+    starts = np.r_[0, np.cumsum(sizes)[:-1]]
+    loops_pts = [cs.points[s:s + n, 0] for s, n in zip(starts, sizes)]
+    which = match_loops(loops_pts, contours)
+    new_pts, new_sizes, new_origin, new_proj = [], [], [], []
+    total = cs.topology.n_curves
+    for li, (s, n) in enumerate(zip(starts, sizes)):
+        own = cs.points[s:s + n]
+        origin = list(cs.origin[s:s + n])
+        j = which[li]
+        if j is None:
+            new_pts.append(own)
+            new_proj.append(np.broadcast_to(np.eye(2), (n, 2, 2, 2)))
+            new_sizes.append(n)
+            new_origin += origin
+            continue
+        ct = contours[j]
+        loop_area = _signed_area(own[:, 0]) if n > 2 else 0.0
+        if loop_area * ct.area < 0:  # walk the contour in the loop's direction
+            ct = ct.reversed()
+        idx = slide(ct, place_points(ct, own[:, 0]))
+        if max_error_px:
+            for _ in range(8):
+                err, where = _piece_errors_px(ct, idx)
+                bad = [k for k in np.argsort(-err) if err[k] > max_error_px]
+                bad = bad[:max(max_curves - total, 0)]
+                if not bad:
+                    break
+                add = []
+                for k in bad:
+                    i0 = idx[k]
+                    i1 = idx[(k + 1) % len(idx)] + (len(ct) if k + 1 == len(idx) else 0)
+                    w = int(where[k])
+                    if not (i0 < w < i1):
+                        w = (i0 + i1) // 2
+                    if i0 < w < i1:
+                        add.append((k, w))
+                if not add:
+                    break
+                ins = dict(add)
+                idx2, org2 = [], []
+                for k in range(len(idx)):
+                    idx2.append(idx[k])
+                    org2.append(origin[k])
+                    if k in ins:
+                        idx2.append(ins[k])
+                        org2.append(origin[k])
+                total += len(ins)
+                idx, origin = np.array(idx2), org2
+                idx = slide(ct, idx)
+        new_pts.append(_loop_points(ct, idx))
+        new_proj.append(_freedom(ct, idx))
+        new_sizes.append(len(idx))
+        new_origin += origin
+    out = CurveSet(np.concatenate(new_pts), Topology(tuple(new_sizes)), None, cs.transform,
+                   cs.character, cs.template, np.array(new_origin))
+    return out, np.concatenate(new_proj)

@@ -1,0 +1,156 @@
+"""Outlines right as outlines (glyphvec/geometry/structure.py, fitting.py, apps/refine.py):
+the check finds folds and crossings; vectorize's outputs have none, keep straight edges
+exactly straight, and say which glyph failed if one ever does."""
+from __future__ import annotations
+
+import random
+
+import numpy as np
+import pytest
+
+from conftest import _ttf, draw_box, real_fonts
+from glyphvec.geometry.outline import Outline
+from glyphvec.geometry.structure import problems
+
+
+def _line(a, b):
+    a, b = np.asarray(a, float), np.asarray(b, float)
+    return [a, (a + b) / 2, b]
+
+
+def _contour(points):
+    """A closed chain of straight quadratics through ``points``."""
+    return np.array([_line(points[i], points[(i + 1) % len(points)])
+                     for i in range(len(points))])
+
+
+def test_a_box_is_clean_and_a_fold_is_not():
+    box = [(0, 0), (0, 10), (4, 10), (4, 0)]
+    assert problems(Outline([_contour(box)])) == []
+    # the left stem runs down, back up, and down again (the folded I of issue 17)
+    folded = [(0, 10), (0, 6), (0, 8), (0, 0), (4, 0), (4, 10)]
+    assert any("folds" in p for p in problems(Outline([_contour(folded)])))
+
+
+def test_crossing_contours_are_found():
+    a = _contour([(0, 0), (0, 10), (4, 10), (4, 0)])
+    b = _contour([(2, 2), (2, 8), (6, 8), (6, 2)])
+    assert problems(Outline([a, b])) == ["contours 0 and 1 cross"]
+    inner = _contour([(1, 1), (3, 1), (3, 9), (1, 9)])  # a counter inside: fine
+    assert problems(Outline([a, inner])) == []
+
+
+def _stem_font(path):
+    """An I (a plain rectangle) and a B (a straight stem, two bowls of quadratics)."""
+    def draw_b(p):
+        p.moveTo((100, 0))
+        p.lineTo((100, 1400))
+        p.lineTo((520, 1400))
+        p.qCurveTo((880, 1400), (880, 1060), (700, 760))
+        p.qCurveTo((940, 700), (940, 380), (940, 0), (560, 0))
+        p.closePath()
+        p.moveTo((300, 160))
+        p.lineTo((540, 160))
+        p.qCurveTo((740, 160), (740, 400), (740, 640), (540, 640))
+        p.lineTo((300, 640))
+        p.closePath()
+        p.moveTo((300, 800))
+        p.lineTo((500, 800))
+        p.qCurveTo((680, 800), (680, 1000), (680, 1240), (500, 1240))
+        p.lineTo((300, 1240))
+        p.closePath()
+    fb = _ttf({"I": lambda p: draw_box(p, 200, 0, 400, 1400), "B": draw_b},
+              {ord("I"): "I", ord("B"): "B"}, widths={"I": 600, "B": 1000})
+    fb.save(str(path))
+    return path
+
+
+@pytest.fixture(scope="module")
+def predictor():
+    from glyphvec.apps.predict import Predictor
+    return Predictor()
+
+
+def test_the_I_and_the_B_stem_come_out_without_folds(predictor, tmp_path):
+    import ufoLib2
+    from glyphvec.apps.vectorize import vectorize_font
+    font = _stem_font(tmp_path / "Stems-Regular.ttf")
+    for extra in ({}, {"max_error": 0.25}):
+        out = tmp_path / f"out{len(extra)}"
+        r = vectorize_font(predictor, font, out, "IB", force=True, formats=("ufo",), **extra)
+        assert r["glyphs"] == 2 and r["failed"] == [], r["failed"]
+        ufo = ufoLib2.Font.open(out / "Stems-Regular.ufo")
+        for name in "IB":
+            g = ufo[name]
+            pts = [(p.x, p.y) for c in g.contours for p in c.points]
+            assert all(float(x).is_integer() and float(y).is_integer() for x, y in pts)
+            from glyphvec.geometry.outline import QuadSegmentPen
+            pen = QuadSegmentPen()
+            g.draw(pen)
+            assert problems(pen.outline()) == [], (name, problems(pen.outline()))
+        # the I's left stem is exactly vertical at x=200, its points in order along it
+        stem = [(p.x, p.y) for p in ufo["I"].contours[0].points if p.x == 200]
+        ys = [y for _, y in stem]
+        assert len(stem) >= 2 and (ys == sorted(ys) or ys == sorted(ys, reverse=True))
+        xs_left = [p.x for p in ufo["I"].contours[0].points if p.x < 300]
+        assert set(xs_left) == {200}  # no point of the left edge wanders off it
+        # the B's stem (x = 100) likewise
+        assert {p.x for p in ufo["B"].contours[0].points if p.x < 200} == {100}
+
+
+def test_a_random_set_of_glyphs_comes_out_clean(predictor, tmp_path):
+    from glyphvec.apps.refine import refined
+    from glyphvec.apps.vectorize import written_outline
+    from glyphvec.inputs.canvas import sample_letters
+    from glyphvec.inputs.fonts import FontSource
+    fonts = [f for f in real_fonts() if f.name.startswith("DejaVu")][:4]
+    if not fonts:
+        pytest.skip("DejaVu fonts are not installed")
+    rng = random.Random(17)
+    bad = []
+    for f in fonts:
+        letters = "".join(rng.sample(predictor.alphabet, 8))
+        samples, _ = sample_letters(FontSource(f), letters)
+        curves = predictor.curves([s.raster for s in samples], [s.char for s in samples],
+                                  [s.transform for s in samples])
+        for max_error in (None, 0.25):
+            out = refined(curves, [s.outline for s in samples], None, max_error)
+            bad += [(f.name, s.char, max_error, problems(written_outline(c)))
+                    for s, c in zip(samples, out) if problems(written_outline(c))]
+    assert bad == []
+
+
+def test_vectorize_names_a_glyph_whose_outline_is_not_clean(predictor, tmp_path, monkeypatch):
+    from glyphvec.apps import vectorize as V
+    from glyphvec.geometry.curves import CurveSet, Topology
+    font = tmp_path / "Box-Regular.ttf"
+    _ttf({"A": lambda p: draw_box(p, 100, 0, 700, 700)}, {ord("A"): "A"},
+         widths={"A": 800}).save(str(font))
+
+    def folded(curves, targets, steps, max_error=None, max_curves=96, pred=None):
+        out = []
+        for cs in curves:  # a loop that runs down, back up and down again
+            pts = np.array([[0.3, 0.1], [0.3, 0.5], [0.3, 0.3], [0.3, 0.9], [0.7, 0.9],
+                            [0.7, 0.1]])
+            loop = np.stack([pts, (pts + np.roll(pts, -1, 0)) / 2], 1)
+            out.append(CurveSet(loop, Topology((6,)), None, cs.transform, cs.character))
+        return out
+    monkeypatch.setattr(V, "refined", folded)
+    r = V.vectorize_font(predictor, font, tmp_path / "out", "A", force=True,
+                         formats=("json",))
+    assert len(r["failed"]) == 1
+    assert "glyph 'A'" in r["failed"][0] and "not clean" in r["failed"][0]
+
+
+def test_the_compiled_slide_is_the_numpy_slide():
+    from glyphvec.geometry import fitting as F
+    from glyphvec.geometry.outline import QuadSegmentPen
+    from conftest import draw_circle_quads
+    pen = QuadSegmentPen()
+    draw_circle_quads(pen, 0.5, 0.5, 0.3)
+    draw_box(pen, 0.1, 0.1, 0.2, 0.6)
+    o = pen.outline()
+    for seg in o.contours:
+        ct = F.sample_contour(seg)
+        idx = np.linspace(0, len(ct), 7, endpoint=False).astype(np.int64) + 3
+        assert np.array_equal(F.slide(ct, idx), F._slide(ct, idx))
