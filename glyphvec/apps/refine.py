@@ -75,6 +75,28 @@ def _normals_at(seg, idx, t):
     return n / n.norm(dim=-1, keepdim=True).clamp(min=1e-9)
 
 
+class _Adam:
+    """Adam (the defaults of ``torch.optim.Adam``, the same arithmetic as its single-tensor
+    step) on one tensor.  ``torch.optim`` imports torch's compiler stack on first use, which
+    cost a whole ``vectorize`` process 1.1 s here (docs/benchmarks.md)."""
+
+    def __init__(self, p, betas=(0.9, 0.999), eps=1e-8):
+        self.p, (self.b1, self.b2), self.eps = p, betas, eps
+        self.m = torch.zeros_like(p, memory_format=torch.preserve_format)
+        self.v = torch.zeros_like(p, memory_format=torch.preserve_format)
+        self.t = 0
+
+    @torch.no_grad()
+    def step(self, lr: float) -> None:
+        g = self.p.grad
+        self.t += 1
+        self.m.lerp_(g, 1 - self.b1)
+        self.v.mul_(self.b2).addcmul_(g, g.conj(), value=1 - self.b2)
+        step_size = lr / (1 - self.b1 ** self.t)
+        denom = (self.v.sqrt() / ((1 - self.b2 ** self.t) ** 0.5)).add_(self.eps)
+        self.p.addcdiv_(self.m, denom, value=-step_size)
+
+
 def refine_points(points, nxt, mask, outlines, cfg: RefineConfig | None = None,
                   return_loss: bool = False, proj=None, snapshots=()):
     """Core: ``points`` (B, C, 2, 2), ``nxt``/``mask`` (B, C) → refined points (numpy),
@@ -99,15 +121,14 @@ def refine_points(points, nxt, mask, outlines, cfg: RefineConfig | None = None,
         truth_n = _normals_at(tseg, i_, t_)
     K = cfg.curve_samples
     tk = (torch.arange(K, dtype=dt) + 0.5) / K
-    opt = torch.optim.Adam([p], lr=cfg.lr)
+    opt = _Adam(p)
     B, C = mask_t.shape
     anchor = p.detach().clone()
     proj_t = torch.as_tensor(np.asarray(proj), dtype=dt) if proj is not None else None
     shots = []
     m = mask_t.to(dt)
     for step in range(cfg.steps):
-        for g in opt.param_groups:
-            g["lr"] = cfg.lr * (1.0 - 0.95 * step / max(cfg.steps - 1, 1))
+        lr = cfg.lr * (1.0 - 0.95 * step / max(cfg.steps - 1, 1))
         seg = segments_from_points(p, nxt_t)  # (B, C, 3, 2)
         # truth → curves: distance from true-outline samples to the predicted curves
         d_tp = distance_field(seg, truth, valid=mask_t)  # (B, T)
@@ -130,12 +151,12 @@ def refine_points(points, nxt, mask, outlines, cfg: RefineConfig | None = None,
             n_p = _normals_at(seg, ip, tp)  # differentiable through seg
             dot = (n_p * truth_n).sum(-1)
             loss = loss + cfg.align_weight * (1 - dot * dot).mean(1)
-        opt.zero_grad(set_to_none=True)
+        p.grad = None
         loss.sum().backward()
         last = loss.detach()
         with torch.no_grad():
             p.grad[~mask_t] = 0
-        opt.step()
+        opt.step(lr)
         if proj_t is not None:
             with torch.no_grad():
                 p.copy_(anchor + torch.einsum("bcpij,bcpj->bcpi", proj_t, p - anchor))
@@ -279,11 +300,31 @@ def refine_clean(curves: list[CurveSet], outlines, steps: int = POLISH_STEPS,
     with ``max_error``, split until each curve is within it), then polished by the surface
     loss with corners and straight edges held.  The polish is recorded at a few steps and
     each glyph keeps the last recorded state that :mod:`glyphvec.geometry.structure` finds
-    clean (the fit itself when none is)."""
-    from glyphvec.geometry.fitting import fit_constrained
+    clean (the fit itself when none is).
+
+    A glyph whose contours and the model's loops are not one to one (a letter drawn in more
+    pieces than its template has loops, or fewer) cannot be fitted so; it gets the plain
+    refinement (:func:`refine`) instead, and ``vectorize`` says if its outline is then not
+    clean."""
+    from glyphvec.geometry.fitting import fit_constrained, one_to_one
     from glyphvec.geometry.structure import problems
     if not curves:
         return curves
+    odd = [i for i, (cs, o) in enumerate(zip(curves, outlines)) if not one_to_one(cs, o)]
+    if odd:
+        rest = [i for i in range(len(curves)) if i not in odd]
+        out = [None] * len(curves)
+        cfg = RefineConfig()
+        odd_c, odd_o = [curves[i] for i in odd], [outlines[i] for i in odd]
+        plain = adaptive(odd_c, odd_o, max_error, cfg, max_curves) if max_error else \
+            refine(odd_c, odd_o, cfg)
+        for i, cs in zip(odd, plain):
+            out[i] = cs
+        for i, cs in zip(rest, refine_clean([curves[i] for i in rest],
+                                            [outlines[i] for i in rest], steps, max_error,
+                                            max_curves)):
+            out[i] = cs
+        return out
     done = [fit_constrained(cs, o, max_error, max_curves) for cs, o in zip(curves, outlines)]
     fitted = [d[0] for d in done]
     if steps <= 0:
@@ -316,6 +357,7 @@ def refined(curves, targets, steps: int | None, max_error: float | None = None,
     polish.  With ``max_error`` (pixels at 128²), curves are split until each is within
     it.  ``pred`` is accepted for the callers' sake (the fit needs no template retry)."""
     steps = POLISH_STEPS if steps is None else steps
-    if steps <= 0 and not max_error:
-        return curves
+    if steps <= 0 and not max_error:  # the network's curves, without their folds
+        from glyphvec.geometry.fitting import straighten_folds
+        return [straighten_folds(cs) for cs in curves]
     return refine_clean(curves, targets, steps, max_error, max_curves)

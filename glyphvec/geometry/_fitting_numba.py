@@ -105,3 +105,122 @@ def slide(pts, corner, idx, passes, tries, reparam):
         if idx[k] < base:
             idx[k] += M
     return idx
+
+
+@njit(cache=True)
+def _arc(cum, L, M, i):
+    """Arc length at unwrapped sample index ``i`` (``cum``: prefix lengths, ``L``: one turn)."""
+    return cum[i % M] + (i // M) * L
+
+
+@njit(cache=True)
+def chord_fit_error(pts, cum, L, i0, i1, stride):
+    """Squared error sum (times ``stride``) of the least-squares quadratic from sample
+    ``i0`` to ``i1`` with chord-length parameters, on every ``stride``-th sample: the
+    programme's estimate of how well one curve can cover that piece."""
+    M = pts.shape[0]
+    n = i1 - i0 + 1
+    if n < 3:
+        return 0.0
+    ax, ay = pts[i0 % M, 0], pts[i0 % M, 1]
+    cx, cy = pts[i1 % M, 0], pts[i1 % M, 1]
+    s0 = _arc(cum, L, M, i0)
+    total = _arc(cum, L, M, i1) - s0
+    if total <= 0.0:
+        return 0.0
+    sw = sx = sy = 0.0
+    for j in range(0, n, stride):
+        tj = (_arc(cum, L, M, i0 + j) - s0) / total
+        w = 2.0 * (1.0 - tj) * tj
+        u0, u2 = (1.0 - tj) ** 2, tj * tj
+        qx, qy = pts[(i0 + j) % M, 0], pts[(i0 + j) % M, 1]
+        sx += w * (qx - u0 * ax - u2 * cx)
+        sy += w * (qy - u0 * ay - u2 * cy)
+        sw += w * w
+    if sw < 1e-18:
+        sw = 1e-18
+    bx, by = sx / sw, sy / sw
+    err = 0.0
+    for j in range(0, n, stride):
+        tj = (_arc(cum, L, M, i0 + j) - s0) / total
+        w = 2.0 * (1.0 - tj) * tj
+        u0, u2 = (1.0 - tj) ** 2, tj * tj
+        ex = pts[(i0 + j) % M, 0] - u0 * ax - u2 * cx - w * bx
+        ey = pts[(i0 + j) % M, 1] - u0 * ay - u2 * cy - w * by
+        err += ex * ex + ey * ey
+    return err * stride
+
+
+@njit(cache=True)
+def span_errors(pts, cand, max_span, stride):
+    """E[i, s]: :func:`chord_fit_error` of the piece from candidate ``cand[i]`` to the
+    candidate ``s`` further on (cyclic, unwrapped by the contour's length), s <= max_span."""
+    M, K = pts.shape[0], cand.shape[0]
+    cum = np.zeros(M)
+    for j in range(1, M):
+        cum[j] = cum[j - 1] + np.sqrt((pts[j, 0] - pts[j - 1, 0]) ** 2 +
+                                      (pts[j, 1] - pts[j - 1, 1]) ** 2)
+    L = cum[M - 1] + np.sqrt((pts[0, 0] - pts[M - 1, 0]) ** 2 + (pts[0, 1] - pts[M - 1, 1]) ** 2)
+    E = np.full((K, max_span + 1), np.inf)
+    for i in range(K):
+        for s in range(1, max_span + 1):
+            j = i + s
+            end = cand[j % K] + (M if j >= K else 0)
+            if end - cand[i] >= M:
+                break
+            E[i, s] = chord_fit_error(pts, cum, L, cand[i], end, stride)
+    return E
+
+
+@njit(cache=True)
+def place(unary, is_corner, E, starts, corner_penalty, fit_weight):
+    """The dynamic programme of :func:`glyphvec.geometry.fitting.place_points`: for each
+    start candidate, positions (candidate indices, walked from it) of the n on-curve points
+    minimising unary (distance to the network's point) + corner penalties + the pieces' fit
+    error; returns the best (cost, positions in candidate indices)."""
+    n, K = unary.shape
+    S = E.shape[1] - 1
+    best_cost = np.inf
+    best = np.zeros(n, np.int64)
+    INF = np.inf
+    for si in range(starts.shape[0]):
+        m0 = starts[si]
+        cc = np.zeros(K + 1)  # corners among the first x candidates of the walk
+        for x in range(K):
+            cc[x + 1] = cc[x] + is_corner[(m0 + x) % K]
+        cost = np.full(K, INF)
+        cost[0] = unary[0, m0]
+        back = np.zeros((n, K), np.int64)
+        for k in range(1, n):
+            new = np.full(K, INF)
+            for j in range(1, K):
+                u = unary[k, (m0 + j) % K]
+                lo = max(0, j - S)
+                bj, bv = -1, INF
+                for jp in range(lo, j):
+                    c = cost[jp]
+                    if c == INF:
+                        continue
+                    v = c + fit_weight * E[(m0 + jp) % K, j - jp] + \
+                        corner_penalty * (cc[j] - cc[jp + 1])
+                    if v < bv:
+                        bv, bj = v, jp
+                if bj >= 0:
+                    new[j] = bv + u
+                    back[k, j] = bj
+            cost = new
+        # the closing piece back to the start, one turn on
+        for j in range(K):
+            if cost[j] == INF or K - j > S:
+                continue
+            v = cost[j] + fit_weight * E[(m0 + j) % K, K - j] + \
+                corner_penalty * (cc[K] - cc[j + 1])
+            if v < best_cost:
+                best_cost = v
+                pos = np.zeros(n, np.int64)
+                pos[n - 1] = j
+                for k in range(n - 1, 0, -1):
+                    pos[k - 1] = back[k, pos[k]]
+                for k in range(n):
+                    best[k] = (m0 + pos[k]) % K
+    return best_cost, best

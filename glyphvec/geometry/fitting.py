@@ -35,7 +35,11 @@ CORNER_DEG = 30.0
 #: target samples per pixel of contour length (at 128²)
 SAMPLES_PER_PX = 4.0
 #: dynamic programme: at most this many candidate positions per contour (plus corners)
-DP_CANDIDATES = 240
+DP_CANDIDATES = 120
+#: weight of the pieces' fit error (squared px along the contour) in the programme
+FIT_WEIGHT = 12.0
+#: the programme's piece errors are estimated on every DP_STRIDE-th sample
+DP_STRIDE = 4
 #: penalty for a corner left inside a curve, against the squared distance (px²) from where
 #: the network put an on-curve point
 CORNER_PENALTY = 400.0
@@ -148,7 +152,9 @@ def _fit_err(ct: Contour, i0: int, i1: int) -> float:
 def place_points(ct: Contour, guess: np.ndarray) -> np.ndarray:
     """Sample indices (unwrapped, increasing, within one turn) for the on-curve points
     ``guess`` (n, 2) of a loop walked in the contour's direction: near the guesses, on the
-    corners (dynamic programme, see the module's docstring)."""
+    corners, and where the pieces between them are fitted well by one quadratic (a
+    dynamic programme, compiled: glyphvec/geometry/_fitting_numba.py)."""
+    from glyphvec.geometry import _fitting_numba as nb
     M, n = len(ct), len(guess)
     step = max(1, M // DP_CANDIDATES)
     cand = np.unique(np.r_[np.arange(0, M, step), np.nonzero(ct.corner)[0]])
@@ -156,49 +162,22 @@ def place_points(ct: Contour, guess: np.ndarray) -> np.ndarray:
         cand = np.arange(M)
     if len(cand) < n:
         return np.sort(np.linspace(0, M, n, endpoint=False).astype(int))
-    px2 = (RES ** 2)
-    unary = ((guess[:, None, :] - ct.pts[cand][None]) ** 2).sum(-1) * px2  # (n, K) px²
     K = len(cand)
-    is_corner = ct.corner[cand].astype(float)
-    best = (np.inf, None)
+    unary = ((guess[:, None, :] - ct.pts[cand][None]) ** 2).sum(-1) * RES ** 2  # px²
+    is_corner = ct.corner[cand].astype(np.float64)
     starts = np.argsort(unary[0])[:6]
     corner_starts = np.nonzero(is_corner)[0]
     if len(corner_starts):  # also the corner nearest the first guess
         starts = np.unique(np.r_[starts, corner_starts[np.argmin(unary[0, corner_starts])]])
-    for m0 in starts:
-        order = (np.arange(K) + m0) % K  # candidates walked from the start, one turn
-        cc = np.r_[0.0, np.cumsum(is_corner[order])]  # corners among order[:x]
-        u = unary[:, order]
-        cost = np.full(K, np.inf)
-        cost[0] = u[0, 0]
-        back = np.zeros((n, K), np.int64)
-        for k in range(1, n):
-            # cost[m] = u[k, m] + λ·(corners strictly between m' and m) + cost[m'], m' < m
-            val = cost - CORNER_PENALTY * cc[1:]  # corners strictly after m' counted later
-            pm = np.minimum.accumulate(val)
-            prev = np.r_[np.inf, pm[:-1]]  # min over m' < m
-            first_min = np.where(val < prev, np.arange(K), 0)  # where a new minimum starts
-            arg = np.r_[0, np.maximum.accumulate(first_min)[:-1]]  # its argmin, m' < m
-            new = u[k] + CORNER_PENALTY * cc[:-1] + prev
-            new[0] = np.inf
-            back[k] = arg
-            cost = new
-        # closing curve: from the last point back to the start, one turn on
-        close = cost + CORNER_PENALTY * (cc[-1] - cc[1:])
-        m_last = int(np.argmin(close))
-        if close[m_last] < best[0]:
-            idx = [m_last]
-            for k in range(n - 1, 0, -1):
-                idx.append(int(back[k, idx[-1]]))
-            idx = idx[::-1]
-            best = (float(close[m_last]), [(int(order[j]), j) for j in idx])
-    sel = best[1]
-    first = cand[sel[0][0]]
-    out = []
-    for c_idx, j in sel:  # unwrapped sample indices from the first point
-        s = cand[c_idx]
-        out.append(s + (M if s < first else 0))
-    return np.array(out)
+    span = int(min(K - 1, max(8, (3 * K) // n)))
+    E = nb.span_errors(np.ascontiguousarray(ct.pts), cand.astype(np.int64), span, DP_STRIDE)
+    cost, pos = nb.place(np.ascontiguousarray(unary), is_corner, E, starts.astype(np.int64),
+                         CORNER_PENALTY, FIT_WEIGHT * RES ** 2 / SAMPLES_PER_PX)
+    if not np.isfinite(cost):  # no placement within the spans: evenly from the first guess
+        first = int(np.argmin(unary[0]))
+        pos = (first + np.round(np.arange(n) * K / n).astype(np.int64)) % K
+    s = cand[pos]
+    return np.where(s < s[0], s + M, s)
 
 
 def _slide(ct: Contour, idx: np.ndarray) -> np.ndarray:
@@ -299,19 +278,29 @@ def _piece_errors_px(ct: Contour, idx: np.ndarray) -> tuple[np.ndarray, np.ndarr
     return err, where
 
 
+def _mean_nearest(a: np.ndarray, b: np.ndarray) -> float:
+    """Mean distance from the points ``a`` to their nearest of ``b``."""
+    d = ((a[:, None, :] - b[None]) ** 2).sum(-1)
+    return float(np.sqrt(d.min(1)).mean())
+
+
 def match_loops(loops: list[np.ndarray], contours: list[Contour]) -> list[int | None]:
     """For each predicted loop (its on-curve points), the target contour it stands for
-    (least total mean distance, each contour at most once), or None."""
-    from scipy.optimize import linear_sum_assignment
-    from scipy.spatial import cKDTree
+    (least total mean distance both ways, each contour at most once), or None."""
+    import itertools
     if not contours:
         return [None] * len(loops)
-    cost = np.zeros((len(loops), len(contours)))
-    trees = [cKDTree(c.pts) for c in contours]
-    for i, lp in enumerate(loops):
-        lt = cKDTree(lp)
-        for j, c in enumerate(contours):
-            cost[i, j] = trees[j].query(lp)[0].mean() + lt.query(c.pts[::4])[0].mean()
+    cost = np.array([[_mean_nearest(lp, c.pts) + _mean_nearest(c.pts[::8], lp)
+                      for c in contours] for lp in loops])
+    L, C = cost.shape
+    if max(L, C) <= 6:  # a glyph's few loops: every assignment
+        best, pick = np.inf, None
+        for perm in itertools.permutations(range(max(L, C)), L):
+            total = sum(cost[i, j] if j < C else 1e9 for i, j in enumerate(perm))
+            if total < best:
+                best, pick = total, perm
+        return [int(j) if j < C else None for j in pick]
+    from scipy.optimize import linear_sum_assignment
     rows, cols = linear_sum_assignment(cost)
     out: list[int | None] = [None] * len(loops)
     for r, c in zip(rows, cols):
@@ -397,3 +386,26 @@ def fit_constrained(cs: CurveSet, target, max_error_px: float | None = None,
     out = CurveSet(np.concatenate(new_pts), Topology(tuple(new_sizes)), None, cs.transform,
                    cs.character, cs.template, np.array(new_origin))
     return out, np.concatenate(new_proj)
+
+
+def one_to_one(cs: CurveSet, target) -> bool:
+    """Whether the loops of ``cs`` and the contours of ``target`` can stand for each other
+    one to one (as many of each): else a fit by correspondence would leave a contour out
+    or a loop astray (a K drawn as two touching pieces, predicted as one loop)."""
+    return len(cs.topology.loop_sizes) == sum(1 for c in target.contours if len(c))
+
+
+def straighten_folds(cs: CurveSet) -> CurveSet:
+    """The curves with every curve that doubles back on itself (a thin hairpin:
+    :func:`glyphvec.geometry.structure.doubled_back`) made straight, its control point at
+    its chord's middle: what the network's own curves need to be written without folds
+    when they are not refined (``--no-refine``).  Topology and order are kept."""
+    from glyphvec.geometry.structure import doubled_back
+    seg = cs.segments
+    bad = doubled_back(seg)
+    if not bad.any():
+        return cs
+    pts = cs.points.copy()
+    pts[bad, 1] = 0.5 * (seg[bad, 0] + seg[bad, 2])
+    return CurveSet(pts, cs.topology, cs.strokes, cs.transform, cs.character, cs.template,
+                    cs.origin)
