@@ -154,3 +154,28 @@ def test_the_compiled_slide_is_the_numpy_slide():
         ct = F.sample_contour(seg)
         idx = np.linspace(0, len(ct), 7, endpoint=False).astype(np.int64) + 3
         assert np.array_equal(F.slide(ct, idx), F._slide(ct, idx))
+
+
+def test_repair_and_no_refine_write_no_curve_that_doubles_back():
+    from glyphvec.apps.refine import refined
+    from glyphvec.apps.repair import repair_batch
+    from glyphvec.geometry.curves import CurveSet, Topology
+    from glyphvec.geometry.frame import Transform
+    from glyphvec.geometry.structure import doubled_back
+    t = Transform(1 / 128, 1 / 128, 0, 0)
+    # a box whose left edge has a control point beyond its start: a hairpin on the stem
+    pts = np.array([[[0.3, 0.1], [0.3, 0.05]], [[0.3, 0.9], [0.5, 0.9]],
+                    [[0.7, 0.9], [0.7, 0.5]], [[0.7, 0.1], [0.5, 0.1]]])
+
+    class Prior:
+        def curves(self, rasters, chars, transforms):
+            return [CurveSet(pts, Topology((4,)), transform=t, character="D")
+                    for _ in rasters]
+    folded = Prior().curves([None], ["D"], [t])[0]
+    assert doubled_back(folded.segments).any()
+    img = np.zeros((128, 128), np.uint8)
+    (out,) = repair_batch(Prior(), [img], [t], ["D"], steps=0)
+    assert not doubled_back(out.segments).any()
+    (net,) = refined([folded], [folded.outline()], 0)  # --no-refine
+    assert not doubled_back(net.segments).any()
+    assert np.allclose(net.points[:, 0], folded.points[:, 0])  # on-curve points kept

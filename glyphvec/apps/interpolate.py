@@ -22,6 +22,7 @@ def write_interpolation(pred, lib, qa, qb, steps: int, out: Path, force: bool = 
     ``lib`` per step (``echo``-ed, and drawn under the strip).  Returns (frames, strip)."""
     from glyphvec.apps.query import curves_of
     from glyphvec.geometry.curves import CurveSet
+    from glyphvec.geometry.fitting import straighten_folds
     from glyphvec.inputs.canvas import sample_glyph
     from glyphvec.output.export import glyph_svg, write_svg
     from glyphvec.output.preview import filled_strip
@@ -33,7 +34,7 @@ def write_interpolation(pred, lib, qa, qb, steps: int, out: Path, force: bool = 
         raise GlyphvecError("holds frames already (use --force to overwrite)", out)
     outlines, rasters, labels = [], [], []
     for i, p in enumerate(frames):
-        cs = CurveSet(p, ta)
+        cs = straighten_folds(CurveSet(p, ta))  # a blend of two clean sets, unfolded
         o = cs.outline()
         write_svg(names[i], glyph_svg(o.transformed(_canvas_px()), image_size=(512, 512)))
         outlines.append(o)

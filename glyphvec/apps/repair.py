@@ -10,6 +10,8 @@ from glyphvec.constants import RES
 from glyphvec.apps.query import load_query
 from glyphvec.errors import GlyphvecError
 from glyphvec.geometry.curves import CurveSet
+from glyphvec.geometry.fitting import straighten_folds
+from glyphvec.geometry.structure import problems
 from glyphvec.geometry.trace import blur_target, despeckle, fill_gaps, iso_outline
 
 
@@ -57,7 +59,7 @@ def repair_batch(pred, rasters, transforms, chars, fulls=None, steps: int = REPA
     seen = [despeckle(r) for r in rasters]
     curves = pred.curves(seen, chars, transforms)
     if steps <= 0:
-        return curves
+        return [straighten_folds(cs) for cs in curves]
     edges = []  # per glyph: the edge image, its level, its frame, its pixels per 128² pixel
     for k, (raster, transform) in enumerate(zip(rasters, transforms)):
         full = fulls[k] if fulls is not None else None
@@ -97,7 +99,7 @@ def repair_batch(pred, rasters, transforms, chars, fulls=None, steps: int = REPA
         cfg = last if n == passes - 1 else mid
         for k, cs in zip(ok, refine([curves[k] for k in ok], [targets[k] for k in ok], cfg)):
             curves[k] = cs
-    return curves
+    return [straighten_folds(cs) for cs in curves]  # no curve doubling back
 
 
 def _filled(seen: np.ndarray, cs: CurveSet) -> np.ndarray:
@@ -126,6 +128,9 @@ def repair_image(pred, path: Path, out: Path, letter: str | None, force: bool = 
     q = load_query(pred, str(path), letter, log=log)
     img = q.image
     cs = repair_curves(pred, q.raster, q.transform, q.char, img.full, steps, passes=passes)
+    bad = problems(cs.outline("source"))
+    if bad and log:
+        log(f"glyphvec: warning: {GlyphvecError('outline is not clean (' + '; '.join(bad) + ')', path, q.char)}")
     outline = cs.outline("source")
     write_svg(names[0], glyph_svg(outline, image_size=img.size))
     write_json(names[1], image_document(path, img.size, img.inverted, q.recognised,
