@@ -179,3 +179,27 @@ def test_repair_and_no_refine_write_no_curve_that_doubles_back():
     (net,) = refined([folded], [folded.outline()], 0)  # --no-refine
     assert not doubled_back(net.segments).any()
     assert np.allclose(net.points[:, 0], folded.points[:, 0])  # on-curve points kept
+
+
+def test_the_outline_wins_where_contours_and_loops_differ(predictor, tmp_path):
+    """An I in two separate pieces (the template has one loop) and an O with no counter
+    (the template has two): the pieces of the outline, not the template's, come out."""
+    from conftest import draw_circle_quads
+    from glyphvec.apps.refine import refined
+    from glyphvec.geometry.metrics import chamfer_px
+    from glyphvec.inputs.canvas import sample_letters
+    from glyphvec.inputs.fonts import FontSource
+    font = tmp_path / "Pieces-Regular.ttf"
+    _ttf({"I": lambda p: (draw_box(p, 200, 0, 400, 600), draw_box(p, 200, 800, 400, 1400)),
+          "O": lambda p: draw_circle_quads(p, 500, 500, 450)},
+         {ord("I"): "I", ord("O"): "O"}, widths={"I": 600, "O": 1000}).save(str(font))
+    samples, _ = sample_letters(FontSource(font), "IO")
+    curves = predictor.curves([s.raster for s in samples], [s.char for s in samples],
+                              [s.transform for s in samples])
+    assert [len(c.topology.loop_sizes) for c in curves] == [1, 2]
+    out = refined(curves, [s.outline for s in samples], None)
+    assert [len(c.topology.loop_sizes) for c in out] == [2, 1]
+    for s, c in zip(samples, out):
+        assert problems(c.outline()) == []
+        assert chamfer_px(s.outline, c.outline()) < 0.5
+    assert -1 in out[0].origin  # the added loop descends from no template curve

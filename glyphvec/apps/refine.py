@@ -290,6 +290,9 @@ def adaptive(curves: list[CurveSet], outlines, max_error_px: float,
 POLISH_STEPS = 100
 POLISH_LR = 3e-3
 POLISH_SNAPSHOTS = 4
+#: a glyph whose fit is not clean either (contours closer than the fit's error, as in a
+#: hairline face) is fitted again with curves split until each is within this (px)
+LAST_RESORT_PX = (0.5, 0.25, 0.1)
 
 
 def refine_clean(curves: list[CurveSet], outlines, steps: int = POLISH_STEPS,
@@ -302,29 +305,13 @@ def refine_clean(curves: list[CurveSet], outlines, steps: int = POLISH_STEPS,
     each glyph keeps the last recorded state that :mod:`glyphvec.geometry.structure` finds
     clean (the fit itself when none is).
 
-    A glyph whose contours and the model's loops are not one to one (a letter drawn in more
-    pieces than its template has loops, or fewer) cannot be fitted so; it gets the plain
-    refinement (:func:`refine`) instead, and ``vectorize`` says if its outline is then not
-    clean."""
-    from glyphvec.geometry.fitting import fit_constrained, one_to_one
+    A glyph whose contours and the template's loops are not one to one keeps the outline's
+    pieces: loops are dropped or added (:func:`glyphvec.geometry.fitting.fit_constrained`).
+    """
+    from glyphvec.geometry.fitting import fit_constrained
     from glyphvec.geometry.structure import problems
     if not curves:
         return curves
-    odd = [i for i, (cs, o) in enumerate(zip(curves, outlines)) if not one_to_one(cs, o)]
-    if odd:
-        rest = [i for i in range(len(curves)) if i not in odd]
-        out = [None] * len(curves)
-        cfg = RefineConfig()
-        odd_c, odd_o = [curves[i] for i in odd], [outlines[i] for i in odd]
-        plain = adaptive(odd_c, odd_o, max_error, cfg, max_curves) if max_error else \
-            refine(odd_c, odd_o, cfg)
-        for i, cs in zip(odd, plain):
-            out[i] = cs
-        for i, cs in zip(rest, refine_clean([curves[i] for i in rest],
-                                            [outlines[i] for i in rest], steps, max_error,
-                                            max_curves)):
-            out[i] = cs
-        return out
     done = [fit_constrained(cs, o, max_error, max_curves) for cs, o in zip(curves, outlines)]
     fitted = [d[0] for d in done]
     if steps <= 0:
@@ -346,6 +333,15 @@ def refine_clean(curves: list[CurveSet], outlines, steps: int = POLISH_STEPS,
             if not problems(cand.outline()):
                 keep = cand
                 break
+        else:
+            if problems(keep.outline()):  # not even the fit: more curves where it is worst
+                for px in LAST_RESORT_PX:
+                    if max_error and px >= max_error:
+                        continue
+                    cand = fit_constrained(curves[i], outlines[i], px, max_curves)[0]
+                    if not problems(cand.outline()):
+                        keep = cand
+                        break
         out.append(keep)
     return out
 

@@ -315,13 +315,53 @@ def fit(cs: CurveSet, target, max_error_px: float | None = None,
     return fit_constrained(cs, target, max_error_px, max_curves)[0]
 
 
+def _fit_loop(ct: Contour, guess: np.ndarray, origin: list, max_error_px, budget: int):
+    """One loop fitted to its contour (already walked in the loop's direction): points,
+    their freedom, the origins (grown by any splits) and how many curves splitting added."""
+    idx = slide(ct, place_points(ct, guess))
+    added = 0
+    if max_error_px:
+        for _ in range(8):
+            err, where = _piece_errors_px(ct, idx)
+            bad = [k for k in np.argsort(-err) if err[k] > max_error_px][:max(budget - added, 0)]
+            ins = {}
+            for k in bad:
+                i0 = idx[k]
+                i1 = idx[(k + 1) % len(idx)] + (len(ct) if k + 1 == len(idx) else 0)
+                w = int(where[k])
+                if not (i0 < w < i1):
+                    w = (i0 + i1) // 2
+                if i0 < w < i1:
+                    ins[k] = w
+            if not ins:
+                break
+            idx2, org2 = [], []
+            for k in range(len(idx)):
+                idx2.append(idx[k])
+                org2.append(origin[k])
+                if k in ins:
+                    idx2.append(ins[k])
+                    org2.append(origin[k])
+            added += len(ins)
+            idx, origin = slide(ct, np.array(idx2)), org2
+    return _loop_points(ct, idx), _freedom(ct, idx), origin, added
+
+
+#: curves of a loop added for a contour that no loop of the template stands for
+NEW_LOOP_CURVES = 8
+
+
 def fit_constrained(cs: CurveSet, target, max_error_px: float | None = None,
                     max_curves: int = 96) -> tuple[CurveSet, np.ndarray]:
     """The curves ``cs`` (canvas) fitted to the outline ``target`` (canvas) by
-    correspondence (module docstring).  Topology and curve order are kept; with
+    correspondence (module docstring).  Topology and curve order are kept where the
+    glyph's contours and the template's loops stand for each other one to one; with
     ``max_error_px``, curves whose piece is fitted worse than that are split (their halves
     keep the curve's place and ``origin``) until all are within it or the glyph has
-    ``max_curves`` curves.  A loop with no contour to stand for is left as it is.
+    ``max_curves`` curves.  Where they are not one to one, the outline wins over the
+    template: a loop with no contour to stand for is dropped, and a contour with no loop
+    (a letter drawn in more pieces than its template has loops) gets a loop of its own
+    (``NEW_LOOP_CURVES`` curves, or one per corner, origin -1), after the others.
 
     Also returns, per point, the projection (C, 2, 2, 2) onto where it may move in a later
     polish and stay right: 0 for an on-curve point on a corner, ``d dᵀ`` for a point on a
@@ -334,65 +374,36 @@ def fit_constrained(cs: CurveSet, target, max_error_px: float | None = None,
     loops_pts = [cs.points[s:s + n, 0] for s, n in zip(starts, sizes)]
     which = match_loops(loops_pts, contours)
     new_pts, new_sizes, new_origin, new_proj = [], [], [], []
-    total = cs.topology.n_curves
+    budget = max_curves - cs.topology.n_curves
+    jobs = []
     for li, (s, n) in enumerate(zip(starts, sizes)):
-        own = cs.points[s:s + n]
-        origin = list(cs.origin[s:s + n])
         j = which[li]
         if j is None:
-            new_pts.append(own)
-            new_proj.append(np.broadcast_to(np.eye(2), (n, 2, 2, 2)))
-            new_sizes.append(n)
-            new_origin += origin
-            continue
+            continue  # no contour for this loop: dropped
+        own = cs.points[s:s + n, 0]
         ct = contours[j]
-        loop_area = _signed_area(own[:, 0]) if n > 2 else 0.0
-        if loop_area * ct.area < 0:  # walk the contour in the loop's direction
-            ct = ct.reversed()
-        idx = slide(ct, place_points(ct, own[:, 0]))
-        if max_error_px:
-            for _ in range(8):
-                err, where = _piece_errors_px(ct, idx)
-                bad = [k for k in np.argsort(-err) if err[k] > max_error_px]
-                bad = bad[:max(max_curves - total, 0)]
-                if not bad:
-                    break
-                add = []
-                for k in bad:
-                    i0 = idx[k]
-                    i1 = idx[(k + 1) % len(idx)] + (len(ct) if k + 1 == len(idx) else 0)
-                    w = int(where[k])
-                    if not (i0 < w < i1):
-                        w = (i0 + i1) // 2
-                    if i0 < w < i1:
-                        add.append((k, w))
-                if not add:
-                    break
-                ins = dict(add)
-                idx2, org2 = [], []
-                for k in range(len(idx)):
-                    idx2.append(idx[k])
-                    org2.append(origin[k])
-                    if k in ins:
-                        idx2.append(ins[k])
-                        org2.append(origin[k])
-                total += len(ins)
-                idx, origin = np.array(idx2), org2
-                idx = slide(ct, idx)
-        new_pts.append(_loop_points(ct, idx))
-        new_proj.append(_freedom(ct, idx))
-        new_sizes.append(len(idx))
+        if (_signed_area(own) if n > 2 else 0.0) * ct.area < 0:
+            ct = ct.reversed()  # walk the contour in the loop's direction
+        jobs.append((ct, own, list(cs.origin[s:s + n])))
+    for j in sorted(set(range(len(contours))) - {w for w in which if w is not None}):
+        ct = contours[j]
+        n = int(min(max(NEW_LOOP_CURVES, ct.corner.sum()), 15, len(ct) // 2))
+        if n < 2:
+            continue
+        guess = ct.pts[np.linspace(0, len(ct), n, endpoint=False).astype(int)]
+        jobs.append((ct, guess, [-1] * n))
+    if not jobs:  # nothing to fit to: the curves as they are
+        return cs, np.broadcast_to(np.eye(2), (cs.topology.n_curves, 2, 2, 2)).copy()
+    for ct, guess, origin in jobs:
+        pts, proj, origin, added = _fit_loop(ct, guess, origin, max_error_px, budget)
+        budget -= added
+        new_pts.append(pts)
+        new_proj.append(proj)
+        new_sizes.append(len(pts))
         new_origin += origin
     out = CurveSet(np.concatenate(new_pts), Topology(tuple(new_sizes)), None, cs.transform,
                    cs.character, cs.template, np.array(new_origin))
     return out, np.concatenate(new_proj)
-
-
-def one_to_one(cs: CurveSet, target) -> bool:
-    """Whether the loops of ``cs`` and the contours of ``target`` can stand for each other
-    one to one (as many of each): else a fit by correspondence would leave a contour out
-    or a loop astray (a K drawn as two touching pieces, predicted as one loop)."""
-    return len(cs.topology.loop_sizes) == sum(1 for c in target.contours if len(c))
 
 
 def straighten_folds(cs: CurveSet) -> CurveSet:
