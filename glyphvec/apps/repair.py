@@ -134,7 +134,7 @@ def repair_image(pred, path: Path, out: Path, letter: str | None, force: bool = 
     outline = cs.outline("source")
     write_svg(names[0], glyph_svg(outline, image_size=img.size))
     write_json(names[1], image_document(path, img.size, img.inverted, q.recognised,
-                                        pred.identity(), cs))
+                                        pred.identity(), cs, img.dropped))
     _compare(img.raster, cs, names[2])
     return {"letter": q.char, "recognised": q.recognised}
 

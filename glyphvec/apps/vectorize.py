@@ -103,7 +103,7 @@ def vectorize_image(pred, path: Path, out: Path, letter: str | None, force: bool
         write_svg(svg_path, glyph_svg(outline, image_size=s.size))
     if "json" in formats:
         write_json(json_path, image_document(path, s.size, s.inverted, confidence,
-                                             pred.identity(), cs))
+                                             pred.identity(), cs, s.dropped))
     r = {"glyphs": 1, "failed": notes}
     if confidence is not None:
         r["note"] = f"{path}: recognised {ch!r} (confidence {confidence:.2f}); --letter overrides"

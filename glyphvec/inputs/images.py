@@ -29,6 +29,14 @@ INK_THRESHOLD = 0.5
 MIN_INK_CONTRAST = 0.1
 
 
+#: What is the glyph and what is dirt (:func:`glyph_ink`): ink components smaller than this
+#: share of the largest are specks or dust, unless they touch the kept ink ...
+SPECK_SHARE = 0.02
+#: ... and components further than this share of the glyph's size from the kept ink
+#: (a stray glyph, a scanner border, a blot) are not part of it either
+NEAR_SHARE = 0.25
+
+
 @dataclass
 class ImageSample:
     path: str
@@ -37,6 +45,7 @@ class ImageSample:
     size: tuple[int, int]  # (width, height) of the source image
     inverted: bool
     full: np.ndarray | None = None  # (H, W) ink of the source image, for the refine target
+    dropped: list | None = None  # the ink told from the glyph: [{"box": [...], "pixels": n}]
 
     @property
     def raster(self) -> np.ndarray:
@@ -147,6 +156,77 @@ def normalise_ink(ink: np.ndarray, path=None) -> np.ndarray:
     return np.clip((ink - lo) / (1.0 - lo), 0.0, 1.0).astype(np.float32)
 
 
+def glyph_ink(ink: np.ndarray, threshold: float = INK_THRESHOLD
+              ) -> tuple[np.ndarray, list[dict]]:
+    """The glyph's own ink and what was told from it (specks, dust, a scanner border, a
+    stray glyph at the edge), by connected components of the ink (8-connected, at
+    ``threshold``): the largest component that does not touch the image's border is the
+    glyph (the largest of all when every one does); a component joins it when it is at
+    least ``SPECK_SHARE`` of its size and lies within ``NEAR_SHARE`` of the glyph's size of
+    the ink kept so far (one at the image's edge only if the glyph reaches the edge too).
+    Returns the ink with the dropped components cleared (with a pixel around them, their
+    anti-aliased rims) and pinholes in the glyph (enclosed background specks) filled, and,
+    per dropped component, its box (image pixels) and size."""
+    from scipy import ndimage
+    mask = ink >= threshold
+    lab, n = ndimage.label(mask, structure=np.ones((3, 3), bool))
+    if n <= 1:
+        return ink, []
+    sizes = np.bincount(lab.ravel())[1:]
+    boxes = ndimage.find_objects(lab)
+    h, w = ink.shape
+    touches = np.array([b[0].start == 0 or b[1].start == 0 or b[0].stop == h or
+                        b[1].stop == w for b in boxes])
+    order = np.argsort(-sizes)
+    inner = [i for i in order if not touches[i]]
+    main = inner[0] if inner and sizes[inner[0]] >= 0.25 * sizes[order[0]] else order[0]
+    kept = {int(main)}
+
+    def box(i):
+        b = boxes[i]
+        return b[1].start, b[0].start, b[1].stop, b[0].stop  # x0, y0, x1, y1
+
+    x0, y0, x1, y1 = box(main)
+    grew = True
+    while grew:
+        grew = False
+        span = max(x1 - x0, y1 - y0)
+        for i in order:
+            if int(i) in kept:
+                continue
+            bx0, by0, bx1, by1 = box(i)
+            gap = max(bx0 - x1, x0 - bx1, by0 - y1, y0 - by1, 0)
+            big = sizes[i] >= SPECK_SHARE * sizes[main]
+            if touches[i] and not touches[main] and gap > 1:
+                continue  # at the image's edge, apart from the glyph: a border, a neighbour
+            if big and gap <= NEAR_SHARE * span:
+                kept.add(int(i))
+                x0, y0, x1, y1 = min(x0, bx0), min(y0, by0), max(x1, bx1), max(y1, by1)
+                grew = True
+    drop = [int(i) for i in range(n) if i not in kept]
+    out = ink.copy()
+    # pinholes: background specks enclosed by the glyph's ink, filled
+    holes, m = ndimage.label(~mask)
+    if m > 1:
+        hsize = np.bincount(holes.ravel())
+        hboxes = ndimage.find_objects(holes)
+        small = [j + 1 for j in range(m) if hsize[j + 1] < SPECK_SHARE * sizes[main]
+                 and not (hboxes[j][0].start == 0 or hboxes[j][1].start == 0 or
+                          hboxes[j][0].stop == h or hboxes[j][1].stop == w)]
+        if small:
+            out[np.isin(holes, small)] = 1.0
+    if not drop:
+        return out, []
+    gone = np.isin(lab, np.array(drop) + 1)
+    near_kept = ndimage.binary_dilation(np.isin(lab, np.array(sorted(kept)) + 1),
+                                        iterations=1)
+    gone = ndimage.binary_dilation(gone, iterations=1) & ~near_kept
+    out[gone] = 0.0
+    dropped = [{"box": [int(v) for v in box(i)], "pixels": int(sizes[i])}
+               for i in sorted(drop, key=lambda i: -sizes[i])]
+    return out, dropped
+
+
 def load_image(path, res: int = RES, invert: bool | None = None) -> ImageSample:
     """Read an image, bring its levels to black on white (:func:`normalise_ink`) and place
     its ink on the ``res``² canvas."""
@@ -156,6 +236,7 @@ def load_image(path, res: int = RES, invert: bool | None = None) -> ImageSample:
     if ink.max() - ink.min() < 1e-3:
         raise ImageError("image is blank (a single colour, no glyph to find)", path)
     ink = normalise_ink(ink, path)
+    ink, dropped = glyph_ink(ink)  # the frame comes from the glyph, not from its dirt
     bounds = ink_bounds(ink)
     if bounds is None:  # a blurred hairline keeps its dimmed level: its box from half of it
         bounds = ink_bounds(ink, 0.5 * ink_levels(ink)[1])
@@ -175,4 +256,4 @@ def load_image(path, res: int = RES, invert: bool | None = None) -> ImageSample:
     out = img.resize((res, res), Image.Resampling.BOX if (x1 - x0) > res else
                      Image.Resampling.BICUBIC, box=box)
     arr = np.clip(np.asarray(out, dtype=np.float32), 0.0, 1.0)
-    return ImageSample(str(path), arr, t, (w, h), inverted, ink)
+    return ImageSample(str(path), arr, t, (w, h), inverted, ink, dropped)

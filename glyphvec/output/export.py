@@ -157,15 +157,18 @@ def write_json(path, obj) -> None:
 
 
 
-def image_document(image, size, inverted: bool, recognised, model: dict, cs) -> dict:
+def image_document(image, size, inverted: bool, recognised, model: dict, cs,
+                   dropped=None) -> dict:
     """The JSON document of one vectorised image (``vectorize`` and ``repair``): the curves
     ``cs`` with their points in the image's pixels, the image's size and polarity, the
-    classifier's confidence when the letter was recognised, and ``model`` (its name and
-    hash, :meth:`~glyphvec.apps.predict.Predictor.identity`)."""
+    classifier's confidence when the letter was recognised, ``model`` (its name and hash,
+    :meth:`~glyphvec.apps.predict.Predictor.identity`) and ``dropped``, the ink told from
+    the glyph before its frame was taken (:func:`glyphvec.inputs.images.glyph_ink`)."""
     d = cs.to_json()
     d["pixels"] = d.pop("source")
     return {"format": "glyphvec-curves/1", "image": str(image), "size": list(size),
-            "inverted": inverted, "recognised": recognised, **model, "glyphs": [d]}
+            "inverted": inverted, "recognised": recognised, **model,
+            "dropped": list(dropped or []), "glyphs": [d]}
 
 
 # -- file names ----------------------------------------------------------------------

@@ -1,0 +1,106 @@
+"""Pictures as they come (glyphvec/inputs/images.py, glyph_ink): the frame is taken from the
+glyph, not from its dirt; what was told from it is recorded in the JSON."""
+from __future__ import annotations
+
+import io
+import json
+
+import numpy as np
+import pytest
+from PIL import Image
+
+from conftest import cli_run as run
+
+
+@pytest.fixture(scope="module")
+def clean(quad_font):
+    """A 256² render of the quadratic D (ink 255) placed with a margin."""
+    from glyphvec.inputs.canvas import sample_glyph
+    from glyphvec.inputs.fonts import FontSource
+    r = sample_glyph(FontSource(quad_font).glyph("D"), res=200).raster
+    img = np.zeros((256, 256), np.uint8)
+    img[28:228, 28:228] = r
+    return img
+
+
+def _save(tmp_path, name, ink, jpeg=False):
+    """Ink (0..255, ink high) written black on white."""
+    p = tmp_path / name
+    im = Image.fromarray(255 - np.asarray(ink, np.uint8))
+    if jpeg:
+        buf = io.BytesIO()
+        im.save(buf, format="JPEG", quality=60)
+        p.write_bytes(buf.getvalue())
+    else:
+        im.save(p)
+    return p
+
+
+def _frame(path):
+    from glyphvec.inputs.images import load_image
+    s = load_image(path)
+    return np.array([s.transform.sx, s.transform.dx, s.transform.dy]), s
+
+
+def _close(a, b, px=1.5):
+    """Two frames agree within ``px`` image pixels of placement and 2 % of scale."""
+    (ta, _), (tb, _) = a, b
+    return abs(ta[0] / tb[0] - 1) < 0.02 and \
+        np.all(np.abs(ta[1:] - tb[1:]) / ta[0] < px)
+
+
+def test_specks_and_dust_do_not_move_the_frame(clean, tmp_path):
+    ref = _frame(_save(tmp_path, "clean.png", clean))
+    rng = np.random.default_rng(3)
+    dirty = clean.copy()
+    for _ in range(40):  # specks of 1–3 px, some by the borders
+        y, x = rng.integers(0, 253, 2)
+        dirty[y:y + rng.integers(1, 4), x:x + rng.integers(1, 4)] = 255
+    dirty[2:4, 250:252] = 255  # a speck in the corner, far outside the glyph's box
+    got = _frame(_save(tmp_path, "specks.png", dirty))
+    assert _close(got, ref)
+    assert len(got[1].dropped) >= 10 and all(d["pixels"] <= 9 for d in got[1].dropped)
+
+
+def test_salt_and_pepper_does_not_move_the_frame(clean, tmp_path):
+    ref = _frame(_save(tmp_path, "clean.png", clean))
+    rng = np.random.default_rng(5)
+    noisy = clean.copy()
+    noisy[rng.random(noisy.shape) < 0.01] = 255
+    noisy[rng.random(noisy.shape) < 0.01] = 0
+    assert _close(_frame(_save(tmp_path, "sp.png", noisy)), ref)
+
+
+def test_a_stray_glyph_at_the_edge_is_dropped(clean, tmp_path):
+    ref = _frame(_save(tmp_path, "clean.png", clean))
+    wide = np.zeros((256, 320), np.uint8)
+    wide[:, :256] = clean
+    wide[60:200, 290:320] = 255  # a neighbour's stem, cut by the image's edge
+    got = _frame(_save(tmp_path, "stray.png", wide))
+    assert _close(got, ref)
+    assert got[1].dropped and got[1].dropped[0]["box"][2] == 320
+
+
+def test_grey_paper_uneven_light_jpeg_and_a_slight_rotation(clean, tmp_path):
+    ref = _frame(_save(tmp_path, "clean.png", clean))
+    yy, xx = np.mgrid[0:256, 0:256] / 255.0
+    paper = 40 + 50 * xx * yy  # grey, darker towards one corner (ink scale: 0 is white)
+    ink = np.clip(paper + (clean / 255.0) * (230 - paper), 0, 255)
+    got = _frame(_save(tmp_path, "grey.jpg", ink, jpeg=True))
+    assert _close(got, ref, px=2.5)
+    rot = np.asarray(Image.fromarray(clean).rotate(2.5, resample=Image.BICUBIC))
+    got = _frame(_save(tmp_path, "rot.png", rot))
+    (t, _), (t0, _) = got, ref
+    assert abs(t[0] / t0[0] - 1) < 0.06  # the rotated box is a little larger, no more
+
+
+def test_vectorize_and_repair_record_what_was_dropped(clean, tmp_path, tiny_model):
+    dirty = clean.copy()
+    dirty[5:8, 5:8] = 255
+    p = _save(tmp_path, "D.png", dirty)
+    for cmd in ("vectorize", "repair"):
+        out = tmp_path / cmd
+        r = run(cmd, p, "-o", out, "--model", tiny_model, "--letter", "D")
+        assert r.exit_code == 0, r.output
+        doc = json.loads((out / "D.json").read_text())
+        assert doc["dropped"] == [{"box": [5, 5, 8, 8], "pixels": 9}]
