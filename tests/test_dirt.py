@@ -104,3 +104,20 @@ def test_vectorize_and_repair_record_what_was_dropped(clean, tmp_path, tiny_mode
         assert r.exit_code == 0, r.output
         doc = json.loads((out / "D.json").read_text())
         assert doc["dropped"] == [{"box": [5, 5, 8, 8], "pixels": 9}]
+
+
+def test_a_character_the_model_has_not_is_refused(tmp_path):
+    """A lowercase g (the issue's example: once written out as a B at confidence 0.47)."""
+    from conftest import real_fonts
+    from glyphvec.inputs.canvas import sample_glyph
+    from glyphvec.inputs.fonts import FontSource
+    fonts = [f for f in real_fonts() if f.name == "DejaVuSans.ttf"]
+    if not fonts:
+        pytest.skip("DejaVu Sans is not installed")
+    g = sample_glyph(FontSource(fonts[0]).glyph("g"), res=160).raster
+    p = _save(tmp_path, "glyph.png", g)
+    r = run("vectorize", p, "-o", tmp_path / "out")
+    assert r.exit_code == 1 and "--letter" in r.output and "glyph.png" in r.output
+    assert not (tmp_path / "out" / "glyph.json").exists()
+    r = run("vectorize", p, "-o", tmp_path / "out", "--letter", "G")  # the user decides
+    assert r.exit_code == 0 and (tmp_path / "out" / "glyph.json").exists()

@@ -46,10 +46,19 @@ def test_vectorize_font_and_image(tiny_model, quad_font, tmp_path):
     pts = np.array([p for loop in j["glyphs"][0]["pixels"] for p in loop])
     assert 40 < pts[:, 0].mean() < 140 and 20 < pts[:, 1].mean() < 140
     img.save(tmp_path / "glyph.png")
+    # the 2-step model's classifier is never sure (about 1/5): refused, nothing written
     r = run("vectorize", tmp_path / "glyph.png", "-o", out, "--model", tiny_model)
-    assert r.exit_code == 0 and "recognised" in r.output  # the classifier names it
-    j = json.loads((out / "glyph.json").read_text())
-    assert j["glyphs"][0]["character"] in LETTERS and 0 < j["recognised"] <= 1
+    assert r.exit_code == 1 and "--letter" in r.output and "not recognised" in r.output
+    assert not (out / "glyph.json").exists() and not (out / "glyph.svg").exists()
+    # the shipped model names a clean D (a render of the test font's D)
+    from glyphvec.inputs.canvas import sample_glyph
+    from glyphvec.inputs.fonts import FontSource
+    d = sample_glyph(FontSource(quad_font).glyph("D"), res=160).raster
+    Image.fromarray(255 - d).save(tmp_path / "glyph2.png")
+    r = run("vectorize", tmp_path / "glyph2.png", "-o", out)
+    assert r.exit_code == 0 and "recognised 'D'" in r.output, r.output
+    j = json.loads((out / "glyph2.json").read_text())
+    assert j["glyphs"][0]["character"] == "D" and 0.8 <= j["recognised"] <= 1
     # a model without a classifier asks for --letter
     from glyphvec.model.network import GlyphNet, ModelConfig, save_weights
     plain = tmp_path / "plain.safetensors"

@@ -40,6 +40,25 @@ def parse_spec(spec: str, letter: str | None) -> tuple[Path, str | None]:
     return p, letter
 
 
+#: A letter recognised with less confidence than this is refused (``--letter`` decides):
+#: chosen on held-out faces' capitals against their other characters (bench/threshold.py,
+#: docs/repair.md: recall 0.954, precision 0.703 where no threshold gives 0.499)
+RECOGNISE_MIN = 0.8
+
+
+def recognised_letter(pred, ink, path) -> tuple[str, float]:
+    """The letter the classifier sees in ``ink`` and its confidence; a
+    :class:`GlyphvecError` asking for ``--letter`` when it is not sure: the glyph may be a
+    character the model does not have (its letters: ``pred.alphabet``)."""
+    ch, conf = pred.recognise([ink])[0]
+    if conf < RECOGNISE_MIN:
+        raise GlyphvecError(
+            f"not recognised as a letter the model has (best guess {ch!r} at confidence "
+            f"{conf:.2f}, below {RECOGNISE_MIN:.2f}; the model has "
+            f"{pred.alphabet[0]}-{pred.alphabet[-1]}): give the letter with --letter", path)
+    return ch, conf
+
+
 def load_query(pred, spec: str, letter: str | None = None, font_number: int = 0,
                log=None) -> Query:
     """A glyph to work on: an image (letter from --letter, a one-character file name, or
@@ -63,7 +82,7 @@ def load_query(pred, spec: str, letter: str | None = None, font_number: int = 0,
     if not ch and len(path.stem) == 1 and pred.has(path.stem):
         ch = path.stem
     if not ch:
-        ch, conf = pred.recognise([img.ink])[0]
+        ch, conf = recognised_letter(pred, img.ink, path)
         if log:
             log(f"{path}: recognised {ch!r} (confidence {conf:.2f}); --letter overrides")
     if not pred.has(ch):

@@ -89,7 +89,8 @@ def vectorize_image(pred, path: Path, out: Path, letter: str | None, force: bool
     s = load_image(path, invert=invert)
     confidence = None
     if ch is None:  # neither --letter nor a one-letter file name: the classifier decides
-        ch, confidence = pred.recognise([s.ink])[0]
+        from glyphvec.apps.query import recognised_letter
+        ch, confidence = recognised_letter(pred, s.ink, path)
     cs = pred.curves([s.ink], [ch], [s.transform])[0]
     if refine_steps != 0:
         from glyphvec.geometry.trace import blur_target, iso_outline
