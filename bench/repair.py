@@ -62,6 +62,54 @@ def corrupt(raster: np.ndarray, kind: str, rng) -> np.ndarray:
 
 
 KINDS = ("clean", "erase", "noise", "blur", "cut")
+#: --combined: the issue-18 set, each a sequence of the damages above and below
+COMBINED = ("salt-pepper", "erase+salt-pepper", "blur+specks", "cut+noise", "scan")
+
+
+def damage(raster: np.ndarray, kind: str, rng) -> np.ndarray:
+    """``kind`` of KINDS or COMBINED: a uint8 raster (ink 255) damaged, seeded by ``rng``."""
+    if kind in KINDS:
+        return corrupt(raster, kind, rng)
+    r = raster.copy()
+    for part in kind.split("+"):
+        if part in KINDS:
+            r = corrupt(r, part, rng)
+        elif part == "salt-pepper":  # 1 % of pixels set to ink, 1 % cleared
+            r = r.copy()
+            r[rng.random(r.shape) < 0.01] = 255
+            r[rng.random(r.shape) < 0.01] = 0
+        elif part == "specks":  # 30 specks of 1-3 px
+            r = r.copy()
+            for _ in range(30):
+                y, x = rng.integers(0, r.shape[0] - 3, 2)
+                r[y:y + rng.integers(1, 4), x:x + rng.integers(1, 4)] = 255
+        elif part == "scan":
+            r = _scan(r, rng)
+        else:
+            raise ValueError(part)
+    return r
+
+
+def _scan(raster: np.ndarray, rng) -> np.ndarray:
+    """A synthetic scan: a rotation of up to 3°, a light blur, uneven light on grey paper,
+    dust, JPEG at quality 70; levels brought back to ink 0..255 as the reader does."""
+    import io
+    from PIL import Image, ImageFilter
+    im = Image.fromarray(raster).rotate(float(rng.uniform(-3, 3)), resample=Image.BICUBIC)
+    im = im.filter(ImageFilter.GaussianBlur(float(rng.uniform(0.4, 1.0))))
+    r = np.asarray(im, np.float32) / 255
+    yy, xx = np.mgrid[:r.shape[0], :r.shape[1]] / r.shape[0]
+    paper = 0.12 + 0.18 * (xx * rng.uniform(0, 1) + yy * rng.uniform(0, 1)) / 2
+    r = paper + r * (0.9 - paper)
+    for _ in range(12):  # dust
+        y, x = rng.integers(0, r.shape[0] - 2, 2)
+        r[y:y + 2, x:x + 2] = max(r[y, x], float(rng.uniform(0.5, 0.9)))
+    buf = io.BytesIO()
+    Image.fromarray((255 - r * 255).astype(np.uint8)).save(buf, format="JPEG", quality=70)
+    from glyphvec.inputs.images import glyph_ink, normalise_ink
+    ink = 1 - np.asarray(Image.open(io.BytesIO(buf.getvalue())), np.float32) / 255
+    ink, _ = glyph_ink(normalise_ink(ink))
+    return np.round(np.clip(ink, 0, 1) * 255).astype(np.uint8)
 
 
 def sheet(shown, out: Path, name: str, tile: int = 128) -> None:
@@ -96,7 +144,11 @@ def main():
     ap.add_argument("--gap-radius", type=float, default=None,
                     help="trace.GAP_RADIUS_PX (px at 128²; 1000: never fill from the prior)")
     ap.add_argument("--gap-grow", type=float, default=None, help="trace.GAP_GROW_PX")
+    ap.add_argument("--combined", action="store_true",
+                    help="the combined corruptions and the synthetic scans instead "
+                         "(salt-pepper, erase+salt-pepper, blur+specks, cut+noise, scan)")
     args = ap.parse_args()
+    kinds = ("clean",) + COMBINED if args.combined else KINDS
     from glyphvec.apps import repair as apps
     from glyphvec.geometry import trace
     from glyphvec.apps.predict import Predictor
@@ -108,7 +160,7 @@ def main():
     pred = Predictor(args.model, "cpu")
     rng = np.random.default_rng(args.seed)
     methods = ("glyphvec repair", "glyphvec network only", "potrace")
-    err = {(m, k): [] for m in methods for k in KINDS}
+    err = {(m, k): [] for m in methods for k in kinds}
     tmp = Path(tempfile.mkdtemp())
     t0 = time.time()
     items = faces_from(args)
@@ -120,8 +172,8 @@ def main():
         except Exception as e:
             print(f"{path}: skipped ({e})", file=sys.stderr)
             continue
-        for kind in KINDS:
-            R = [s.raster if kind == "clean" else corrupt(s.raster, kind, rng) for s in S]
+        for kind in kinds:
+            R = [s.raster if kind == "clean" else damage(s.raster, kind, rng) for s in S]
             tr, ch = [s.transform for s in S], [s.char for s in S]
             rep = apps.repair_batch(pred, R, tr, ch, passes=passes)
             net = pred.curves(R, ch, tr)
@@ -138,16 +190,16 @@ def main():
         print(f"[{n + 1}/{len(items)}] {path.name}", file=sys.stderr)
     cmd = "python bench/repair.py " + " ".join(sys.argv[1:])
     lines = ["# Repair: damaged glyph images", "", f"Command: `{cmd}`", "",
-             f"{len(err[('potrace', 'clean')])} glyphs × {len(KINDS)} conditions, "
+             f"{len(err[('potrace', 'clean')])} glyphs × {len(kinds)} conditions, "
              f"{time.time() - t0:.0f} s on this project's 2-core CPU. Mean Chamfer px against "
              "the clean outline (docs/design.md, Metric); potrace: glyphs where it found no contour are "
              "left out of its mean.", "",
-             "| method | " + " | ".join(KINDS) + " | worst corrupted / clean |",
-             "| --- |" + " --- |" * (len(KINDS) + 1)]
+             "| method | " + " | ".join(kinds) + " | worst corrupted / clean |",
+             "| --- |" + " --- |" * (len(kinds) + 1)]
     for stat in ("mean", "median"):
         f = np.nanmean if stat == "mean" else np.nanmedian
         for m in methods:
-            v = [float(f(err[(m, k)])) for k in KINDS]
+            v = [float(f(err[(m, k)])) for k in kinds]
             lines.append(f"| {m} ({stat}) | " + " | ".join(f"{x:.3f}" for x in v)
                          + f" | {max(v[1:]) / v[0]:.2f} |")
     Path(args.out).write_text("\n".join(lines) + "\n")

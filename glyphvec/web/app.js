@@ -136,7 +136,12 @@ $("upload").addEventListener("change", async (ev) => {
     r.onerror = () => bad(r.error); r.readAsDataURL(f);
   });
   try { begin(await api("/api/upload", {image: b64})); }
-  catch (e) { $("status").textContent = e.message; }
+  catch (e) {
+    if (!/not recognised/.test(e.message)) { $("status").textContent = e.message; return; }
+    // the classifier is not sure of the letter: the letter chosen on the page decides
+    try { begin(await api("/api/upload", {image: b64, letter: $("letter").value})); }
+    catch (e2) { $("status").textContent = e2.message; }
+  }
 });
 
 (async () => {
