@@ -66,11 +66,12 @@ KINDS = ("clean", "erase", "noise", "blur", "cut")
 COMBINED = ("salt-pepper", "erase+salt-pepper", "blur+specks", "cut+noise", "scan")
 
 
-def damage(raster: np.ndarray, kind: str, rng) -> np.ndarray:
-    """``kind`` of KINDS or COMBINED: a uint8 raster (ink 255) damaged, seeded by ``rng``."""
+def damage(raster: np.ndarray, kind: str, rng) -> tuple[np.ndarray, float]:
+    """``kind`` of KINDS or COMBINED: a uint8 raster (ink 255) damaged, seeded by ``rng``,
+    and the rotation it was given (degrees, counter-clockwise on screen; 0 but for scans)."""
     if kind in KINDS:
-        return corrupt(raster, kind, rng)
-    r = raster.copy()
+        return corrupt(raster, kind, rng), 0.0
+    r, angle = raster.copy(), 0.0
     for part in kind.split("+"):
         if part in KINDS:
             r = corrupt(r, part, rng)
@@ -84,10 +85,23 @@ def damage(raster: np.ndarray, kind: str, rng) -> np.ndarray:
                 y, x = rng.integers(0, r.shape[0] - 3, 2)
                 r[y:y + rng.integers(1, 4), x:x + rng.integers(1, 4)] = 255
         elif part == "scan":
-            r = _scan(r, rng)
+            r, angle = _scan(r, rng)
         else:
             raise ValueError(part)
-    return r
+    return r, angle
+
+
+def rotated(outline, angle: float):
+    """A canvas outline turned as PIL's ``rotate(angle)`` turns the raster (about the
+    canvas centre): the truth a rotated scan is scored against."""
+    from glyphvec.geometry.outline import Outline
+    th = np.radians(angle)
+    c, s_ = np.cos(th), np.sin(th)
+
+    def turn(p):
+        x, y = p[..., 0] - 0.5, p[..., 1] - 0.5
+        return np.stack([0.5 + x * c + y * s_, 0.5 - x * s_ + y * c], -1)
+    return Outline([turn(k) for k in outline.contours])
 
 
 def _scan(raster: np.ndarray, rng) -> np.ndarray:
@@ -95,7 +109,8 @@ def _scan(raster: np.ndarray, rng) -> np.ndarray:
     dust, JPEG at quality 70; levels brought back to ink 0..255 as the reader does."""
     import io
     from PIL import Image, ImageFilter
-    im = Image.fromarray(raster).rotate(float(rng.uniform(-3, 3)), resample=Image.BICUBIC)
+    angle = float(rng.uniform(-3, 3))
+    im = Image.fromarray(raster).rotate(angle, resample=Image.BICUBIC)
     im = im.filter(ImageFilter.GaussianBlur(float(rng.uniform(0.4, 1.0))))
     r = np.asarray(im, np.float32) / 255
     yy, xx = np.mgrid[:r.shape[0], :r.shape[1]] / r.shape[0]
@@ -109,7 +124,7 @@ def _scan(raster: np.ndarray, rng) -> np.ndarray:
     from glyphvec.inputs.images import glyph_ink, normalise_ink
     ink = 1 - np.asarray(Image.open(io.BytesIO(buf.getvalue())), np.float32) / 255
     ink, _ = glyph_ink(normalise_ink(ink))
-    return np.round(np.clip(ink, 0, 1) * 255).astype(np.uint8)
+    return np.round(np.clip(ink, 0, 1) * 255).astype(np.uint8), angle
 
 
 def sheet(shown, out: Path, name: str, tile: int = 128) -> None:
@@ -173,19 +188,21 @@ def main():
             print(f"{path}: skipped ({e})", file=sys.stderr)
             continue
         for kind in kinds:
-            R = [s.raster if kind == "clean" else damage(s.raster, kind, rng) for s in S]
+            D = [(s.raster, 0.0) if kind == "clean" else damage(s.raster, kind, rng) for s in S]
+            R = [d[0] for d in D]
+            truths = [rotated(s.outline, a) if a else s.outline for s, (_, a) in zip(S, D)]
             tr, ch = [s.transform for s in S], [s.char for s in S]
             rep = apps.repair_batch(pred, R, tr, ch, passes=passes)
             net = pred.curves(R, ch, tr)
             if not shown or shown[0][4] == n:
                 shown += [(kind, s.char, r, cs, n) for s, r, cs in zip(S, R, rep)
                           if s.char in args.sheet_letters]
-            for s, r, cs, cs0 in zip(S, R, rep, net):
-                err[("glyphvec repair", kind)].append(score(s.outline, cs.outline())["chamfer_px"])
+            for t, r, cs, cs0 in zip(truths, R, rep, net):
+                err[("glyphvec repair", kind)].append(score(t, cs.outline())["chamfer_px"])
                 err[("glyphvec network only", kind)].append(
-                    score(s.outline, cs0.outline())["chamfer_px"])
+                    score(t, cs0.outline())["chamfer_px"])
                 o, _ = potrace_outline(r, 1, tmp)
-                err[("potrace", kind)].append(score(s.outline, o)["chamfer_px"]
+                err[("potrace", kind)].append(score(t, o)["chamfer_px"]
                                               if o.contours else float("nan"))
         print(f"[{n + 1}/{len(items)}] {path.name}", file=sys.stderr)
     cmd = "python bench/repair.py " + " ".join(sys.argv[1:])
