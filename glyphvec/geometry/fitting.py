@@ -10,8 +10,9 @@ could fold back over each other at no cost.  Here the order is part of the metho
 2. The loop's on-curve points are placed *on* the contour, in order, one turn in all: a
    dynamic programme over positions along the contour keeps each point near where the
    network put it (the correspondence that makes curve k the same part of the letter in
-   every font) and puts on-curve points on the contour's corners (a turn over 30°), a
-   penalty for each corner that falls inside a curve.
+   every font), puts on-curve points on the contour's corners (a turn over 30°: a penalty
+   for each corner that falls inside a curve) and between them pieces that one quadratic
+   covers well (each piece's estimated fit error is part of the cost).
 3. Each curve's control point is the least-squares fit of its piece of the contour (fixed
    ends, chord-length parameters): a straight piece gives a straight curve, exactly along a
    vertical or horizontal source edge.  The points that are not on corners then slide
@@ -19,7 +20,9 @@ could fold back over each other at no cost.  Here the order is part of the metho
 
 On-curve points advance along the true outline by construction, so a curve cannot double
 back; :mod:`glyphvec.geometry.structure` checks the result.  Adaptive splitting
-(``max_error_px``) inserts on-curve points where a piece is fitted worst.
+(``max_error_px``) inserts on-curve points where a piece is fitted worst.  The fit is the
+start of a short polish (:func:`glyphvec.apps.refine.refine_clean`) that moves points off
+the contour where that lowers the error, holding corners and straight edges.
 """
 from __future__ import annotations
 
