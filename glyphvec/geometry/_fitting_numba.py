@@ -7,6 +7,39 @@ import numpy as np
 from numba import njit
 
 
+@njit(cache=True, inline="always")
+def _residual(tj, qx, qy, ax, ay, cx, cy):
+    """At parameter ``tj``: the control point's weight ``2(1-t)t`` and what is left of the
+    sample once the two ends' terms are taken off: the least-squares fit's terms."""
+    w = 2.0 * (1.0 - tj) * tj
+    return w, qx - (1.0 - tj) ** 2 * ax - tj * tj * cx, qy - (1.0 - tj) ** 2 * ay - tj * tj * cy
+
+
+@njit(cache=True, inline="always")
+def _control(pts, M, i0, step, t, ax, ay, cx, cy):
+    """The least-squares control point for samples ``i0 + k·step`` at parameters ``t[k]``."""
+    sw = sx = sy = 0.0
+    for k in range(t.shape[0]):
+        j = (i0 + k * step) % M
+        w, rx, ry = _residual(t[k], pts[j, 0], pts[j, 1], ax, ay, cx, cy)
+        sx += w * rx
+        sy += w * ry
+        sw += w * w
+    sw = max(sw, 1e-18)
+    return sx / sw, sy / sw
+
+
+@njit(cache=True, inline="always")
+def _sq_error(pts, M, i0, step, t, ax, ay, cx, cy, bx, by):
+    """The squared error sum of the quadratic (a, b, c) at those samples and parameters."""
+    err = 0.0
+    for k in range(t.shape[0]):
+        j = (i0 + k * step) % M
+        w, rx, ry = _residual(t[k], pts[j, 0], pts[j, 1], ax, ay, cx, cy)
+        err += (rx - w * bx) ** 2 + (ry - w * by) ** 2
+    return err
+
+
 @njit(cache=True)
 def piece_fit(pts, M, i0, i1, reparam):
     """Control point (bx, by) and squared error sum of the least-squares quadratic from
@@ -28,18 +61,7 @@ def piece_fit(pts, M, i0, i1, reparam):
         t[j] /= total
     bx = by = 0.0
     for it in range(reparam + 1):
-        sw = sx = sy = 0.0
-        for j in range(n):
-            tj = t[j]
-            w = 2.0 * (1.0 - tj) * tj
-            u0, u2 = (1.0 - tj) ** 2, tj * tj
-            qx, qy = pts[(i0 + j) % M, 0], pts[(i0 + j) % M, 1]
-            sx += w * (qx - u0 * ax - u2 * cx)
-            sy += w * (qy - u0 * ay - u2 * cy)
-            sw += w * w
-        if sw < 1e-18:
-            sw = 1e-18
-        bx, by = sx / sw, sy / sw
+        bx, by = _control(pts, M, i0, 1, t, ax, ay, cx, cy)
         if it == reparam:
             break
         for j in range(1, n - 1):  # one Newton step of each sample's parameter
@@ -57,15 +79,7 @@ def piece_fit(pts, M, i0, i1, reparam):
                 h = 1e-18
             tn = tj - g / h
             t[j] = min(max(tn, 0.0), 1.0)
-    err = 0.0
-    for j in range(n):
-        tj = t[j]
-        w = 2.0 * (1.0 - tj) * tj
-        u0, u2 = (1.0 - tj) ** 2, tj * tj
-        ex = pts[(i0 + j) % M, 0] - u0 * ax - u2 * cx - w * bx
-        ey = pts[(i0 + j) % M, 1] - u0 * ay - u2 * cy - w * by
-        err += ex * ex + ey * ey
-    return bx, by, err
+    return bx, by, _sq_error(pts, M, i0, 1, t, ax, ay, cx, cy, bx, by)
 
 
 @njit(cache=True)
@@ -128,27 +142,12 @@ def chord_fit_error(pts, cum, L, i0, i1, stride):
     total = _arc(cum, L, M, i1) - s0
     if total <= 0.0:
         return 0.0
-    sw = sx = sy = 0.0
-    for j in range(0, n, stride):
-        tj = (_arc(cum, L, M, i0 + j) - s0) / total
-        w = 2.0 * (1.0 - tj) * tj
-        u0, u2 = (1.0 - tj) ** 2, tj * tj
-        qx, qy = pts[(i0 + j) % M, 0], pts[(i0 + j) % M, 1]
-        sx += w * (qx - u0 * ax - u2 * cx)
-        sy += w * (qy - u0 * ay - u2 * cy)
-        sw += w * w
-    if sw < 1e-18:
-        sw = 1e-18
-    bx, by = sx / sw, sy / sw
-    err = 0.0
-    for j in range(0, n, stride):
-        tj = (_arc(cum, L, M, i0 + j) - s0) / total
-        w = 2.0 * (1.0 - tj) * tj
-        u0, u2 = (1.0 - tj) ** 2, tj * tj
-        ex = pts[(i0 + j) % M, 0] - u0 * ax - u2 * cx - w * bx
-        ey = pts[(i0 + j) % M, 1] - u0 * ay - u2 * cy - w * by
-        err += ex * ex + ey * ey
-    return err * stride
+    m = (n - 1) // stride + 1
+    t = np.empty(m)
+    for k in range(m):
+        t[k] = (_arc(cum, L, M, i0 + k * stride) - s0) / total
+    bx, by = _control(pts, M, i0, stride, t, ax, ay, cx, cy)
+    return _sq_error(pts, M, i0, stride, t, ax, ay, cx, cy, bx, by) * stride
 
 
 @njit(cache=True)
