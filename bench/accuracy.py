@@ -127,11 +127,11 @@ def main():
         t_net = time.perf_counter() - t0
         runs = {"network": (net, t_net)}
         t0 = time.perf_counter()
-        runs["refined"] = (refined(net, [s.outline for s in S], None, pred=pred), t_net +
+        runs["refined"] = (refined(net, [s.outline for s in S], None), t_net +
                            time.perf_counter() - t0)
         for t in tols:
             t0 = time.perf_counter()
-            ad = refined(net, [s.outline for s in S], None, t, pred=pred)
+            ad = refined(net, [s.outline for s in S], None, t)
             runs[f"adaptive {t:g} px"] = (ad, t_net + time.perf_counter() - t0)
         for m, (curves, secs) in runs.items():
             for s, cs in zip(S, curves):

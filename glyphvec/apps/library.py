@@ -213,8 +213,7 @@ def build_index(paths, out: Path, model=None, device="auto", letters=None, add=F
     from glyphvec.apps.predict import Predictor
     from glyphvec.apps.workers import map_inputs
     pred = Predictor(model, device)
-    from glyphvec.files import sha256_file
-    lib.model = lib.model or {"path": str(mpath), "sha256": sha256_file(mpath)}
+    lib.model = lib.model or {"path": str(mpath), "sha256": pred.identity()["model_sha256"]}
     dim = 4 * pred.model.cfg.max_curves
     results = map_inputs(_wface, items, pred, model, device, letters, jobs)
     n_glyphs = 0

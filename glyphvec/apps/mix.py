@@ -95,5 +95,5 @@ def mix_outline(pred, style_q: Query, structure_q: Query, refine_steps: int | No
                        [style_q.transform, structure_q.transform])
     targets = [style_q.outline, structure_q.outline]
     if all(t is not None for t in targets):
-        a, b = refined([a, b], targets, refine_steps, pred=pred)
+        a, b = refined([a, b], targets, refine_steps)
     return warp_outline(style_q.outline, a.points, b.points, a.topology)

@@ -70,13 +70,6 @@ class Predictor:
                 out.append({"points": pts[j, :n], "strokes": st[j, :n]})
         return out
 
-    def template(self, ch: str) -> np.ndarray:
-        """The letter's template points (C, 2, 2), canvas units (what the network starts
-        from, and refinement's second starting point)."""
-        i = self.alphabet.index(ch)
-        return self.model.tpl_points[i, :self.topologies[ch].n_curves].cpu().numpy().astype(
-            np.float64)
-
     def recognise(self, rasters) -> list[tuple[str, float]]:
         """The letter of each raster by the model's classifier, with its probability."""
         from glyphvec.errors import GlyphvecError

@@ -298,7 +298,7 @@ LAST_RESORT_PX = (0.5, 0.25, 0.1)
 def refine_clean(curves: list[CurveSet], outlines, steps: int = POLISH_STEPS,
                  max_error: float | None = None, max_curves: int = 96) -> list[CurveSet]:
     """Refinement that keeps the outline right (docs/accuracy.md, structure): the curves
-    fitted to their outlines by correspondence (:func:`glyphvec.geometry.fitting.fit`: the
+    fitted to their outlines by correspondence (:func:`glyphvec.geometry.fitting.fit_constrained`: the
     on-curve points in order along the outline, on its corners, straight edges straight;
     with ``max_error``, split until each curve is within it), then polished by the surface
     loss with corners and straight edges held.  The polish is recorded at a few steps and
@@ -314,16 +314,17 @@ def refine_clean(curves: list[CurveSet], outlines, steps: int = POLISH_STEPS,
         return curves
     done = [fit_constrained(cs, o, max_error, max_curves) for cs, o in zip(curves, outlines)]
     fitted = [d[0] for d in done]
-    if steps <= 0:
-        return fitted
-    pts, nxt, mask = _pack(fitted)
-    proj = np.broadcast_to(np.eye(2), pts.shape[:3] + (2, 2)).copy()
-    for i, (_, pr) in enumerate(done):
-        proj[i, :len(pr)] = pr
-    every = max(1, steps // POLISH_SNAPSHOTS)
-    marks = sorted({min(steps, every * k) for k in range(1, POLISH_SNAPSHOTS + 1)} | {steps})
-    _, shots = refine_points(pts, nxt, mask, outlines, RefineConfig(steps=steps, lr=POLISH_LR),
-                             proj=proj, snapshots=tuple(marks))
+    shots = []
+    if steps > 0:
+        pts, nxt, mask = _pack(fitted)
+        proj = np.broadcast_to(np.eye(2), pts.shape[:3] + (2, 2)).copy()
+        for i, (_, pr) in enumerate(done):
+            proj[i, :len(pr)] = pr
+        every = max(1, steps // POLISH_SNAPSHOTS)
+        marks = {min(steps, every * k) for k in range(1, POLISH_SNAPSHOTS + 1)} | {steps}
+        _, shots = refine_points(pts, nxt, mask, outlines,
+                                 RefineConfig(steps=steps, lr=POLISH_LR), proj=proj,
+                                 snapshots=tuple(sorted(marks)))
     out = []
     for i, cs in enumerate(fitted):
         keep = cs
@@ -347,11 +348,11 @@ def refine_clean(curves: list[CurveSet], outlines, steps: int = POLISH_STEPS,
 
 
 def refined(curves, targets, steps: int | None, max_error: float | None = None,
-            max_curves: int = 96, pred=None):
+            max_curves: int = 96):
     """The curves refined against their targets (canvas outlines) so that they stay right
     as outlines (:func:`refine_clean`); ``steps=0``: as given, ``None``: the default
     polish.  With ``max_error`` (pixels at 128²), curves are split until each is within
-    it.  ``pred`` is accepted for the callers' sake (the fit needs no template retry)."""
+    it."""
     steps = POLISH_STEPS if steps is None else steps
     if steps <= 0 and not max_error:  # the network's curves, without their folds
         from glyphvec.geometry.fitting import straighten_folds

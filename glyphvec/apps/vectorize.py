@@ -10,12 +10,13 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from glyphvec.errors import GlyphvecError
+from glyphvec.geometry.structure import problems
+from glyphvec.apps.query import recognised_letter
 from glyphvec.apps.refine import refined
 from glyphvec.output.export import (build_ufo, char_file, glyph_svg, image_document,
                                      safe_stem, write_json, write_svg, write_ufo)
-from glyphvec.constants import FONT_SUFFIXES
+from glyphvec.constants import FONT_SUFFIXES, IMAGE_SUFFIXES
 from glyphvec.inputs.fonts import FontSource
-from glyphvec.constants import IMAGE_SUFFIXES
 from glyphvec.inputs.images import load_image
 from glyphvec.inputs.canvas import sample_letters
 
@@ -43,11 +44,12 @@ def vectorize_font(pred, path: Path, out: Path, letters: str, force: bool,
         raise GlyphvecError("no glyph of the requested letters could be vectorised", path)
     curves = pred.curves([s.raster for s in samples], [s.char for s in samples],
                          [s.transform for s in samples])
-    curves = refined(curves, [s.outline for s in samples], refine_steps, max_error,
-                     pred=pred)
+    curves = refined(curves, [s.outline for s in samples], refine_steps, max_error)
     info = src.info
-    glyphs = [(s.char, written_outline(cs), s.advance) for s, cs in zip(samples, curves)]
-    failed += _structure_warnings(path, [(ch, o) for ch, o, _ in glyphs])
+    written = [_written(cs) for cs in curves]
+    glyphs = [(s.char, o, s.advance) for s, (o, _) in zip(samples, written)]
+    failed += _structure_warnings(path, [(s.char, bad) for s, (_, bad) in
+                                         zip(samples, written)])
     if "ufo" in formats:
         write_ufo(build_ufo(glyphs, info), ufo_path, overwrite=force)
     if fonts_out:
@@ -89,7 +91,6 @@ def vectorize_image(pred, path: Path, out: Path, letter: str | None, force: bool
     s = load_image(path, invert=invert)
     confidence = None
     if ch is None:  # neither --letter nor a one-letter file name: the classifier decides
-        from glyphvec.apps.query import recognised_letter
         ch, confidence = recognised_letter(pred, s.ink, path)
     cs = pred.curves([s.ink], [ch], [s.transform])[0]
     if refine_steps != 0:
@@ -97,9 +98,9 @@ def vectorize_image(pred, path: Path, out: Path, letter: str | None, force: bool
         edge, level = blur_target(s.full)  # a blurred image: its edge, deconvolved
         target = iso_outline(edge, s.transform, level)
         if target.contours:
-            cs = refined([cs], [target], refine_steps, max_error, pred=pred)[0]
+            cs = refined([cs], [target], refine_steps, max_error)[0]
     outline = cs.outline("source")  # image pixels, y down
-    notes = _structure_warnings(path, [(cs.character, outline)])
+    notes = _structure_warnings(path, [(cs.character, problems(outline))])
     if "svg" in formats:
         write_svg(svg_path, glyph_svg(outline, image_size=s.size))
     if "json" in formats:
@@ -112,25 +113,30 @@ def vectorize_image(pred, path: Path, out: Path, letter: str | None, force: bool
 
 
 def written_outline(cs):
+    """A font glyph's outline as vectorize writes it (:func:`_written`)."""
+    return _written(cs)[0]
+
+
+def _written(cs):
     """A font glyph's outline as vectorize writes it: in font units on the font's own grid
     (integers), as a font editor and a compiler want, unless rounding would make a clean
-    outline unclean (two curves closer than a unit), where it keeps its fractions."""
-    from glyphvec.geometry.structure import problems
+    outline unclean (two curves closer than a unit), where it keeps its fractions; and
+    what is wrong with it as an outline (:mod:`glyphvec.geometry.structure`: [] when it
+    is clean)."""
     exact = cs.outline("source")
     grid = exact.rounded()
-    return grid if not problems(grid) or problems(exact) else exact
+    bad = problems(grid)
+    if not bad:
+        return grid, bad
+    bad_exact = problems(exact)
+    return (exact, bad_exact) if not bad_exact else (grid, bad)
 
 
 def _structure_warnings(path, glyphs) -> list[str]:
-    """One message per glyph whose outline, as written, is not clean (a fold, a contour
-    crossing itself or another: :mod:`glyphvec.geometry.structure`); [] when all are."""
-    from glyphvec.geometry.structure import problems
-    out = []
-    for ch, outline in glyphs:
-        bad = problems(outline)
-        if bad:
-            out.append(str(GlyphvecError(f"outline is not clean ({'; '.join(bad)})", path, ch)))
-    return out
+    """One message per glyph (character, its problems) whose outline, as written, is not
+    clean (a fold, a contour crossing itself or another); [] when all are."""
+    return [str(GlyphvecError(f"outline is not clean ({'; '.join(bad)})", path, ch))
+            for ch, bad in glyphs if bad]
 
 
 def classify_inputs(paths) -> list[tuple[str, Path]]:

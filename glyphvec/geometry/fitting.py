@@ -59,13 +59,13 @@ class Contour:
     pts: np.ndarray  # (M, 2), the first sample of every source segment included
     corner: np.ndarray  # (M,) bool: an on-curve point belongs here
     area: float  # signed area (shoelace on the samples)
-    line: np.ndarray | None = None  # (M, 2): unit direction of the straight source edge a
-    # sample lies on (its segment's, or at a joint the straight neighbour's), else zeros
+    line: np.ndarray  # (M, 2): unit direction of the straight source edge a sample lies on
+    # (its segment's, or at a joint the straight neighbour's), else zeros
 
     def reversed(self) -> "Contour":
         """The same contour walked the other way (a corner stays on its sample)."""
-        line = None if self.line is None else self.line[::-1].copy()
-        return Contour(self.pts[::-1].copy(), self.corner[::-1].copy(), -self.area, line)
+        return Contour(self.pts[::-1].copy(), self.corner[::-1].copy(), -self.area,
+                       self.line[::-1].copy())
 
     def __len__(self) -> int:
         return len(self.pts)
@@ -238,7 +238,7 @@ def _freedom(ct: Contour, idx: np.ndarray) -> np.ndarray:
     """(n, 2, 2, 2) the projections of :func:`fit_constrained` for a loop at ``idx``."""
     M, n = len(ct), len(idx)
     out = np.zeros((n, 2, 2, 2))
-    line = ct.line if ct.line is not None else np.zeros((M, 2))
+    line = ct.line
     # corners are held only where the loop has a point for every one of them; where it has
     # not (a serif face's 15 curves against its 30 corners), the polish may move them
     hold = int(ct.corner.sum()) <= n
@@ -309,13 +309,6 @@ def match_loops(loops: list[np.ndarray], contours: list[Contour]) -> list[int | 
     for r, c in zip(rows, cols):
         out[r] = int(c)
     return out
-
-
-def fit(cs: CurveSet, target, max_error_px: float | None = None,
-        max_curves: int = 96) -> CurveSet:
-    """The curves ``cs`` fitted to ``target`` by correspondence (:func:`fit_constrained`
-    without the constraints)."""
-    return fit_constrained(cs, target, max_error_px, max_curves)[0]
 
 
 def _fit_loop(ct: Contour, guess: np.ndarray, origin: list, max_error_px, budget: int):

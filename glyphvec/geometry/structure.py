@@ -22,11 +22,6 @@ def _ring(segments: np.ndarray, k: int = FLATTEN) -> np.ndarray:
     return pts.reshape(-1, 2)
 
 
-def contour_segments(outline) -> list[np.ndarray]:
-    """The quadratic segments of each contour of an :class:`~glyphvec.geometry.outline.Outline`."""
-    return [np.asarray(c, np.float64).reshape(-1, 3, 2) for c in outline.contours]
-
-
 #: a curve doubles back when its tangent at an end points backwards along its chord by
 #: more than this share of the chord (a control point beyond an end, as on a folded stem)
 BACK_TOL = 1e-3
@@ -76,7 +71,7 @@ def problems(outline, k: int = FLATTEN) -> list[str]:
     per problem."""
     from shapely.geometry import LinearRing
     rings, out = [], []
-    for i, seg in enumerate(contour_segments(outline)):
+    for i, seg in enumerate(outline.contours):  # each (n, 3, 2) float64
         back = np.nonzero(doubled_back(seg))[0]
         if len(back):
             out.append(f"contour {i}: curve {int(back[0])} doubles back"

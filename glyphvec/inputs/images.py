@@ -170,13 +170,15 @@ def glyph_ink(ink: np.ndarray, threshold: float = INK_THRESHOLD
     from scipy import ndimage
     mask = ink >= threshold
     lab, n = ndimage.label(mask, structure=np.ones((3, 3), bool))
-    if n <= 1:
+    if n == 0:
         return ink, []
     sizes = np.bincount(lab.ravel())[1:]
     boxes = ndimage.find_objects(lab)
     h, w = ink.shape
-    touches = np.array([b[0].start == 0 or b[1].start == 0 or b[0].stop == h or
-                        b[1].stop == w for b in boxes])
+
+    def at_edge(b) -> bool:  # a component's box (slices) reaches the image's border
+        return b[0].start == 0 or b[1].start == 0 or b[0].stop == h or b[1].stop == w
+    touches = np.array([at_edge(b) for b in boxes])
     order = np.argsort(-sizes)
     inner = [i for i in order if not touches[i]]
     main = inner[0] if inner and sizes[inner[0]] >= 0.25 * sizes[order[0]] else order[0]
@@ -210,9 +212,8 @@ def glyph_ink(ink: np.ndarray, threshold: float = INK_THRESHOLD
     if m > 1:
         hsize = np.bincount(holes.ravel())
         hboxes = ndimage.find_objects(holes)
-        small = [j + 1 for j in range(m) if hsize[j + 1] < SPECK_SHARE * sizes[main]
-                 and not (hboxes[j][0].start == 0 or hboxes[j][1].start == 0 or
-                          hboxes[j][0].stop == h or hboxes[j][1].stop == w)]
+        small = [j + 1 for j in range(m)
+                 if hsize[j + 1] < SPECK_SHARE * sizes[main] and not at_edge(hboxes[j])]
         if small:
             out[np.isin(holes, small)] = 1.0
     if not drop:
