@@ -121,3 +121,29 @@ def test_a_character_the_model_has_not_is_refused(tmp_path):
     assert not (tmp_path / "out" / "glyph.json").exists()
     r = run("vectorize", p, "-o", tmp_path / "out", "--letter", "G")  # the user decides
     assert r.exit_code == 0 and (tmp_path / "out" / "glyph.json").exists()
+
+
+def _edge_offset(a: np.ndarray, b: np.ndarray) -> float:
+    """Mean distance (pixels) from the 0.5 contour of ``a`` to that of ``b``."""
+    from glyphvec.geometry.frame import Transform
+    from glyphvec.geometry.trace import iso_outline
+    pa, pb = (iso_outline(x, Transform(1.0, 1.0, 0.0, 0.0), 0.5).sample(4000) for x in (a, b))
+    return float(np.sqrt(((pa[:, None] - pb[None]) ** 2).sum(-1)).min(1).mean())
+
+
+def test_uneven_light_on_a_blurred_scan_keeps_the_edge_half_way(clean):
+    """A blurred glyph on paper that darkens across the page (ink at 90 %): the paper is
+    taken off as a plane and the ink stretched by its plateau, so the 0.5 contour is where
+    the blurred clean glyph has it."""
+    from scipy import ndimage
+    from glyphvec.inputs.images import normalise_ink, paper_level
+    blurred = ndimage.gaussian_filter(clean / 255.0, 1.2)
+    yy, xx = np.mgrid[0:256, 0:256] / 256.0
+    paper = 0.08 + 0.25 * (0.7 * xx + 0.3 * yy)
+    scan = paper + blurred * (0.9 - paper)
+    got = normalise_ink(scan.astype(np.float32))
+    assert _edge_offset(got, blurred) < 0.05  # 0.25 px before
+    plane = paper_level(scan, float(np.median(scan[0])), 0.9)
+    assert np.ndim(plane) == 2 and np.abs(plane - paper).max() < 0.01
+    # even paper: the border's level, no plane
+    assert np.ndim(paper_level(0.1 + blurred * 0.8, 0.1, 0.9)) == 0

@@ -131,15 +131,62 @@ def ink_levels(ink: np.ndarray) -> tuple[float, float]:
     return float(np.median(border)), max(float(q.max()) for q in pairs)
 
 
+#: the paper's level is taken as a plane fitted to it where the plane spans more than this
+#: (ink scale) across the image: uneven light; below it, the border's median
+UNEVEN_LIGHT = 0.03
+#: a blurred image whose ink has a plateau (pixels this far from the edge, at this share of
+#: the darkest level) is stretched like a sharp one: its darkest level is full ink
+PLATEAU_SIZE, PLATEAU_SHARE = 5, 0.9
+
+
+def paper_level(ink: np.ndarray, lo: float, hi: float):
+    """The background's ink level: ``lo`` (the border's median) on even paper, or, under
+    uneven light, a plane fitted to the background pixels (those 3 px or more from any
+    ink above a quarter of the contrast; dust dropped by a second fit without the worst
+    residuals), per pixel."""
+    from scipy import ndimage
+    h, w = ink.shape
+    bg = ~ndimage.binary_dilation(ink >= lo + 0.25 * (hi - lo), iterations=3)
+    if bg.sum() < max(0.1 * ink.size, 16):
+        return lo
+    step = max(1, int(np.sqrt(bg.sum() / 20000)))  # a large photo: a sample of its paper
+    yy, xx = np.nonzero(bg[::step, ::step])
+    yy, xx = yy * step, xx * step
+    v = ink[yy, xx].astype(np.float64)
+    A = np.c_[np.ones(len(v)), xx / w, yy / h]
+    coef = np.linalg.lstsq(A, v, rcond=None)[0]
+    r = np.abs(A @ coef - v)
+    keep = r <= max(3 * np.median(r), 1e-3)
+    if keep.sum() >= 3:
+        coef = np.linalg.lstsq(A[keep], v[keep], rcond=None)[0]
+    corners = coef[0] + coef[1] * np.array([0, 1, 0, 1]) + coef[2] * np.array([0, 0, 1, 1])
+    if corners.max() - corners.min() < UNEVEN_LIGHT:
+        return lo
+    gy, gx = np.mgrid[0:h, 0:w]
+    return (coef[0] + coef[1] * gx / w + coef[2] * gy / h).astype(np.float32)
+
+
+def _has_plateau(flat: np.ndarray, hi: float) -> bool:
+    """Whether the ink (paper at 0) reaches ``PLATEAU_SHARE`` of ``hi`` over a
+    ``PLATEAU_SIZE``² square somewhere: a stroke wider than its blur, whose darkest level
+    is the ink's own, not one dimmed by the blur."""
+    from scipy import ndimage
+    core = ndimage.minimum_filter(flat, size=PLATEAU_SIZE) >= PLATEAU_SHARE * hi
+    return bool(core.any())
+
+
 def normalise_ink(ink: np.ndarray, path=None) -> np.ndarray:
     """Ink with the background at 0 and full ink at 1, as a black-on-white image has it.
 
     A faint scan (pencil, a light grey print), ink on grey paper or a photo: its levels
     are stretched so that the darkest ink is full, and the edge (the 0.5 contour) lies
-    half-way between paper and ink. A blurred image only has its background taken off:
-    there a stroke thinner than the blur is dimmed by the blur itself, which the
-    deconvolution of repair and vectorize undoes (``trace.blur_target``), so its level
-    is kept. An image at full contrast comes back as it is."""
+    half-way between paper and ink; under uneven light the paper's level is a plane
+    fitted to it (:func:`paper_level`), so the edge is half-way everywhere. A blurred image
+    whose strokes are all thinner than the blur only has its background taken off: there
+    the blur itself dims the strokes, which the deconvolution of repair and vectorize
+    undoes (``trace.blur_target``), so its level is kept; where a stroke is wider than the
+    blur (a plateau of ink), the darkest level is full ink and is stretched as in a sharp
+    image. An image at full contrast on even paper comes back as it is."""
     lo, hi = ink_levels(ink)
     if lo >= 0.5:  # the border is ink: a polarity forced against it (``--invert``); as is
         return ink
@@ -147,13 +194,18 @@ def normalise_ink(ink: np.ndarray, path=None) -> np.ndarray:
         raise ImageError(f"no ink found (the darkest ink is {100 * (hi - lo):.0f} % darker "
                          f"than the background; at least {100 * MIN_INK_CONTRAST:.0f} % "
                          f"is needed)", path)
-    if lo <= 0.02 and hi >= 0.98:
+    paper = paper_level(ink, lo, hi)
+    even = np.ndim(paper) == 0
+    if even and lo <= 0.02 and hi >= 0.98:
         return ink
     from glyphvec.geometry.trace import BLURRED_EDGE_PX, edge_width
-    stretched = np.clip((ink - lo) / (hi - lo), 0.0, 1.0).astype(np.float32)
-    if edge_width(stretched) < BLURRED_EDGE_PX:
+    flat = ink - paper  # the darkest ink is the same level everywhere, the paper is not
+    contrast = np.maximum(hi - paper, MIN_INK_CONTRAST)
+    stretched = np.clip(flat / contrast, 0.0, 1.0).astype(np.float32)
+    if edge_width(stretched) < BLURRED_EDGE_PX or _has_plateau(stretched, 1.0):
         return stretched
-    return np.clip((ink - lo) / (1.0 - lo), 0.0, 1.0).astype(np.float32)
+    return np.clip(flat / np.maximum(1.0 - paper, MIN_INK_CONTRAST), 0.0, 1.0
+                   ).astype(np.float32)
 
 
 def glyph_ink(ink: np.ndarray, threshold: float = INK_THRESHOLD
