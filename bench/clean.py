@@ -52,16 +52,20 @@ def main() -> None:
     ap.add_argument("--markdown", type=Path)
     args = ap.parse_args()
     pred = Predictor()
-    modes = {"network": (0, None), "refined": (None, None), "adaptive": (None, args.max_error)}
+    # "network": the model's curves, folds straightened (what `glyphvec eval --no-refine`
+    # scores); "--no-refine": what `vectorize --no-refine` writes (a glyph that is still
+    # not clean fitted to its outline without the polish)
+    modes = {"network": (0, None, True), "--no-refine": (0, None, False),
+             "refined": (None, None, False), "adaptive": (None, args.max_error, False)}
     acc = {m: {"clean": 0, "n": 0, "hit": 0, "corners": 0, "ch": [], "iou": [], "t": []}
            for m in modes}
     for f in args.fonts:
         S, _ = sample_letters(FontSource(f), pred.alphabet)
-        for m, (steps, me) in modes.items():
+        for m, (steps, me, raw) in modes.items():
             t0 = time.perf_counter()
             cur = pred.curves([s.raster for s in S], [s.char for s in S],
                               [s.transform for s in S])
-            out = refined(cur, [s.outline for s in S], steps, me)
+            out = refined(cur, [s.outline for s in S], steps, me, network_only=raw)
             a = acc[m]
             a["t"].append(time.perf_counter() - t0)
             for s, cs in zip(S, out):

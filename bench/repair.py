@@ -29,6 +29,7 @@ from accuracy import face_args, faces_from, potrace_outline  # noqa: E402
 from glyphvec.inputs.fonts import FontSource  # noqa: E402
 from glyphvec.geometry.metrics import score  # noqa: E402
 from glyphvec.inputs.canvas import sample_glyph  # noqa: E402
+from glyphvec.geometry.structure import problems  # noqa: E402
 
 
 def corrupt(raster: np.ndarray, kind: str, rng) -> np.ndarray:
@@ -176,6 +177,7 @@ def main():
     rng = np.random.default_rng(args.seed)
     methods = ("glyphvec repair", "glyphvec network only", "potrace")
     err = {(m, k): [] for m in methods for k in kinds}
+    clean = {k: [] for k in kinds}  # glyphvec repair: outline clean (geometry/structure.py)
     tmp = Path(tempfile.mkdtemp())
     t0 = time.time()
     items = faces_from(args)
@@ -199,6 +201,7 @@ def main():
                           if s.char in args.sheet_letters]
             for t, r, cs, cs0 in zip(truths, R, rep, net):
                 err[("glyphvec repair", kind)].append(score(t, cs.outline())["chamfer_px"])
+                clean[kind].append(not problems(cs.outline()))
                 err[("glyphvec network only", kind)].append(
                     score(t, cs0.outline())["chamfer_px"])
                 o, _ = potrace_outline(r, 1, tmp)
@@ -219,6 +222,8 @@ def main():
             v = [float(f(err[(m, k)])) for k in kinds]
             lines.append(f"| {m} ({stat}) | " + " | ".join(f"{x:.3f}" for x in v)
                          + f" | {max(v[1:]) / v[0]:.2f} |")
+    lines.append("| glyphvec repair: clean outlines | " + " | ".join(
+        f"{100 * np.mean(clean[k]):.1f} %" for k in kinds) + " | |")
     Path(args.out).write_text("\n".join(lines) + "\n")
     if args.sheet and shown:
         sheet(shown, Path(args.sheet), f"{items[shown[0][4]][0].name}")

@@ -65,3 +65,27 @@ def test_a_real_command_reports_a_bad_input_as_a_user_error(tmp_path):
     bad.write_bytes(b"not a font at all")
     r = CliRunner().invoke(main, ["vectorize", str(bad), "-o", str(tmp_path / "out")])
     assert r.exit_code == 1 and "bad.ttf" in r.output and "internal error" not in r.output
+
+
+def _script(tmp_path, argv, extra=""):
+    """The console script (glyphvec.cli.run) in a fresh interpreter."""
+    import subprocess
+    import sys
+    code = (f"import atexit, sys\n{extra}\nsys.argv = {['glyphvec', *argv]!r}\n"
+            "from glyphvec.cli import run\nrun()\n")
+    return subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                          cwd=tmp_path, timeout=120)
+
+
+def test_the_console_script_keeps_exit_status_output_and_exit_handlers(tmp_path):
+    """run() leaves without tearing the interpreter down: the exit status is main's, what
+    was printed is flushed, and the exit handlers still run."""
+    r = _script(tmp_path, ["vectorize", str(tmp_path / "missing.ttf"), "-o", "out"],
+                extra="atexit.register(lambda: print('handlers ran'))")
+    assert r.returncode == 1
+    assert "missing.ttf" in r.stderr and r.stdout.strip() == "handlers ran"
+    assert not (tmp_path / "out").exists()
+    r = _script(tmp_path, ["--help"])
+    assert r.returncode == 0 and "vectorize" in r.stdout and r.stdout.endswith("\n")
+    r = _script(tmp_path, ["vectorize", "--bogus"])
+    assert r.returncode == 2 and "No such option" in r.stderr

@@ -203,3 +203,108 @@ def test_the_outline_wins_where_contours_and_loops_differ(predictor, tmp_path):
         assert problems(c.outline()) == []
         assert chamfer_px(s.outline, c.outline()) < 0.5
     assert -1 in out[0].origin  # the added loop descends from no template curve
+
+
+def test_no_refine_fits_a_glyph_whose_network_curves_cross():
+    """--no-refine: a loop the network twisted into a figure eight is not written as it
+    is: the glyph is fitted to its outline (no polish) and comes out clean; the network's
+    own figure (``network_only``, what eval scores) keeps it."""
+    from glyphvec.apps.refine import refined
+    from glyphvec.geometry.curves import CurveSet, Topology
+    # on-curve points of a box visited in a crossing order: a bow tie
+    on = np.array([[0.3, 0.1], [0.7, 0.9], [0.3, 0.9], [0.7, 0.1]])
+    pts = np.stack([on, 0.5 * (on + np.roll(on, -1, 0))], 1)
+    twisted = CurveSet(pts, Topology((4,)), character="D")
+    assert problems(twisted.outline())
+    box = Outline([_contour([(0.3, 0.1), (0.3, 0.9), (0.7, 0.9), (0.7, 0.1)])])
+    (raw,) = refined([twisted], [box], 0, network_only=True)
+    assert problems(raw.outline())
+    (out,) = refined([twisted], [box], 0)
+    assert problems(out.outline()) == []
+    assert out.topology.loop_sizes == (4,)  # the template's curves, on the box's corners
+    assert np.allclose(np.sort(out.points[:, 0], 0), np.sort(box.contours[0][:, 0], 0))
+
+
+def test_the_fit_on_two_threads_is_the_fit_on_one(predictor, monkeypatch):
+    """refine_clean fits glyphs on two threads (the compiled parts release the GIL): the
+    curves are the same as one by one."""
+    import glyphvec.apps.refine as R
+    from glyphvec.inputs.canvas import sample_letters
+    from glyphvec.inputs.fonts import FontSource
+    fonts = [f for f in real_fonts() if f.name.startswith("DejaVu")][:1]
+    if not fonts:
+        pytest.skip("DejaVu fonts are not installed")
+    samples, _ = sample_letters(FontSource(fonts[0]), "ABGQRS")
+    curves = predictor.curves([s.raster for s in samples], [s.char for s in samples],
+                              [s.transform for s in samples])
+    targets = [s.outline for s in samples]
+    monkeypatch.setattr(R.torch, "get_num_threads", lambda: 2)
+    two = R.refine_clean(curves, targets, steps=0)
+    monkeypatch.setattr(R.torch, "get_num_threads", lambda: 1)
+    one = R.refine_clean(curves, targets, steps=0)
+    for a, b in zip(one, two):
+        assert a.topology == b.topology and np.array_equal(a.points, b.points)
+
+
+def test_mix_never_writes_a_folded_outline():
+    """A structure whose curves would turn STYLE's box inside out: the whole warp folds
+    it, so the largest share of the warp that keeps it clean is applied (and said)."""
+    from glyphvec.apps.mix import mix_outline
+    from glyphvec.apps.query import Query
+    from glyphvec.geometry.curves import CurveSet, Topology
+    from glyphvec.geometry.frame import Transform
+    box = Outline([_contour([(0.3, 0.1), (0.3, 0.9), (0.7, 0.9), (0.7, 0.1)])])
+    on = box.contours[0][:, 0]
+    mine = np.stack([on, 0.5 * (on + np.roll(on, -1, 0))], 1)
+    flipped = mine.copy()
+    flipped[1, 0], flipped[2, 0] = mine[2, 0], mine[1, 0]  # the top edge's ends swapped
+
+    class Prior:
+        def curves(self, rasters, chars, transforms):
+            return [CurveSet(mine, Topology((4,))), CurveSet(flipped, Topology((4,)))]
+    t = Transform(1 / 128, 1 / 128, 0, 0)
+    style = Query("D", np.zeros((128, 128), np.uint8), t, "style", box)
+    structure = Query("D", np.zeros((128, 128), np.uint8), t, "structure", None)
+    out, share = mix_outline(Prior(), style, structure, with_share=True)
+    assert problems(out) == [] and 0.0 <= share < 1.0
+    assert problems(Outline([CurveSet(flipped, Topology((4,))).outline().contours[0]]))
+
+
+def test_mix_of_letters_drawn_in_different_pieces(predictor, tmp_path):
+    """STYLE's I in two pieces, STRUCTURE's in one: refinement gives them different
+    topologies; the mix uses the network's curves (one to one) and does not fail."""
+    from glyphvec.apps.mix import mix_outline
+    from glyphvec.apps.query import load_query
+    two, one = tmp_path / "Two-Regular.ttf", tmp_path / "One-Regular.ttf"
+    _ttf({"I": lambda p: (draw_box(p, 200, 0, 400, 600), draw_box(p, 200, 800, 400, 1400))},
+         {ord("I"): "I"}, widths={"I": 600}).save(str(two))
+    _ttf({"I": lambda p: draw_box(p, 150, 0, 450, 1400)}, {ord("I"): "I"},
+         widths={"I": 600}).save(str(one))
+    qs, qt = load_query(predictor, str(two), "I"), load_query(predictor, str(one), "I")
+    out, share = mix_outline(predictor, qs, qt, with_share=True)
+    assert problems(out) == [] and len(out.contours) == 2
+
+
+def test_repair_fits_a_glyph_whose_curves_still_cross(monkeypatch):
+    """repair's refinement leaves a twisted loop (stubbed here to change nothing): the
+    glyph is fitted to the image's own contour and comes out clean."""
+    import glyphvec.apps.refine as R
+    from glyphvec.apps.repair import repair_batch
+    from glyphvec.geometry.curves import CurveSet, Topology
+    from glyphvec.geometry.frame import Transform
+    on = np.array([[0.3, 0.1], [0.7, 0.9], [0.3, 0.9], [0.7, 0.1]])  # a bow tie
+    pts = np.stack([on, 0.5 * (on + np.roll(on, -1, 0))], 1)
+
+    class Prior:
+        def curves(self, rasters, chars, transforms):
+            return [CurveSet(pts, Topology((4,)), transform=t, character="D")
+                    for t in transforms]
+    monkeypatch.setattr(R, "refine", lambda curves, targets, cfg=None: curves)
+    img = np.zeros((128, 128), np.uint8)
+    img[13:115, 38:90] = 255
+    t = Transform(1 / 128, 1 / 128, 0, 0)
+    (out,) = repair_batch(Prior(), [img], [t], ["D"], passes=1)
+    assert problems(out.outline()) == []
+    lo, hi = out.points[:, 0].min(0), out.points[:, 0].max(0)
+    assert np.allclose(lo, [38 / 128, 13 / 128], atol=0.01)
+    assert np.allclose(hi, [90 / 128, 115 / 128], atol=0.01)

@@ -68,7 +68,8 @@ def evaluate(items, model=None, against=None, letters=None, device="auto", log=p
             n_pred += len(samples)
             from glyphvec.apps.refine import refined
             t0 = time.perf_counter()
-            curves = refined(curves, [s.outline for s in samples], refine_steps, max_error)
+            curves = refined(curves, [s.outline for s in samples], refine_steps, max_error,
+                             network_only=True)
             t_refine += time.perf_counter() - t0
             outs = [cs.outline("canvas") for cs in curves]
             n_curves += sum(cs.topology.n_curves for cs in curves)

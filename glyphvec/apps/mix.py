@@ -42,7 +42,7 @@ def warp_outline(outline: Outline, src_pts: np.ndarray, dst_pts: np.ndarray, top
 
 
 def mix_glyphs(pred, style: Path, structure: Path, ch: str, out: Path, force: bool = False,
-               grid=()) -> list[Path]:
+               grid=(), log=None) -> list[Path]:
     """Style × structure: STYLE's real outline of ``ch`` warped from STYLE's curves onto
     STRUCTURE's.  Writes ``OUT/mix-<ch>.svg``, ``OUT/mix-<ch>.ufo`` (one glyph, STYLE's
     units and metrics) and, with ``grid`` fonts, ``OUT/mix-<ch>-grid.png``."""
@@ -58,7 +58,10 @@ def mix_glyphs(pred, style: Path, structure: Path, ch: str, out: Path, force: bo
         raise GlyphvecError("--style must be a font: its real outline is what is warped",
                             style)
     qt = load_query(pred, str(structure), ch)
-    warped = mix_outline(pred, qs, qt)
+    warped, share = mix_outline(pred, qs, qt, with_share=True)
+    if share < 1.0 and log:
+        log(f"glyphvec: warning: {style}: {ch}: the whole warp onto {structure.name} folds the "
+            f"outline; {100 * share:.0f} % of it is applied")
     src_units = warped.transformed(qs.transform.inverse())
     info = qs.font.info
     write_svg(paths[0], glyph_svg(src_units, info, qs.advance))
@@ -86,14 +89,34 @@ def mix_glyphs(pred, style: Path, structure: Path, ch: str, out: Path, force: bo
     return paths
 
 
-def mix_outline(pred, style_q: Query, structure_q: Query, refine_steps: int | None = None):
+#: the shares of the warp tried, largest first, where the whole warp would fold STYLE's
+#: outline or make its contours cross (0: STYLE's outline as it is)
+MIX_SHARES = (1.0, 0.8, 0.6, 0.4, 0.2, 0.0)
+
+
+def mix_outline(pred, style_q: Query, structure_q: Query, refine_steps: int | None = None,
+                with_share: bool = False):
     """STYLE's outline (canvas) warped by the displacement STYLE curves → STRUCTURE curves.
 
     Both curve sets are refined against their own outlines first, so that each curve sits
-    on the part of the letter it stands for in both fonts."""
+    on the part of the letter it stands for in both fonts; where refinement gives them
+    different topologies (a letter drawn in more pieces in one font), the network's curves
+    (the template's, one to one) are used.  The outline must stay clean
+    (:mod:`glyphvec.geometry.structure`): where the whole displacement would fold it, the
+    largest share of it in ``MIX_SHARES`` that does not is applied.  ``with_share``: also
+    return that share."""
+    from glyphvec.geometry.structure import problems
     a, b = pred.curves([style_q.raster, structure_q.raster], [style_q.char] * 2,
                        [style_q.transform, structure_q.transform])
     targets = [style_q.outline, structure_q.outline]
     if all(t is not None for t in targets):
-        a, b = refined([a, b], targets, refine_steps)
-    return warp_outline(style_q.outline, a.points, b.points, a.topology)
+        ra, rb = refined([a, b], targets, refine_steps)
+        if ra.topology == rb.topology:
+            a, b = ra, rb
+    for share in MIX_SHARES:
+        out = warp_outline(style_q.outline, a.points, a.points + share * (b.points - a.points),
+                           a.topology)
+        written = out.transformed(style_q.transform.inverse()).rounded()  # as the UFO has it
+        if not problems(out) and not problems(written):
+            break
+    return (out, share) if with_share else out

@@ -19,6 +19,7 @@ Optionally the normal-alignment term on the same samples.
 """
 from __future__ import annotations
 
+import os
 from dataclasses import dataclass
 
 import numpy as np
@@ -287,7 +288,7 @@ def adaptive(curves: list[CurveSet], outlines, max_error_px: float,
 #: The polish after the fit by correspondence (:func:`refine_clean`): fewer and smaller
 #: steps than from the network's curves, which are far from the outline; the state kept is
 #: the last of these snapshots whose outline is clean.
-POLISH_STEPS = 100
+POLISH_STEPS = 60
 POLISH_LR = 3e-3
 POLISH_SNAPSHOTS = 4
 #: a glyph whose fit is not clean either (contours closer than the fit's error, as in a
@@ -295,12 +296,56 @@ POLISH_SNAPSHOTS = 4
 LAST_RESORT_PX = (0.5, 0.25, 0.1)
 
 
+def _each(fn, *args) -> list:
+    """``fn`` over the glyphs, on two threads where there are cores for them: the fit's
+    compiled parts release the GIL (glyphvec/geometry/_fitting_numba.py)."""
+    n = len(args[0])
+    if n < 2 or (os.cpu_count() or 1) < 2 or torch.get_num_threads() < 2:
+        return [fn(*a) for a in zip(*args)]
+    from concurrent.futures import ThreadPoolExecutor
+    with ThreadPoolExecutor(2) as ex:
+        return list(ex.map(fn, *args))
+
+
+def _polish_clean(fitted: list[CurveSet], projs: list[np.ndarray], outlines, steps: int
+                  ) -> tuple[list[CurveSet], list[int]]:
+    """The fitted curves polished by the surface loss with ``projs`` holding corners and
+    straight edges, each glyph keeping the last recorded state that is clean; also the
+    indices of the glyphs not even the fit of which is clean."""
+    from glyphvec.geometry.structure import problems
+    shots = []
+    if steps > 0 and fitted:
+        pts, nxt, mask = _pack(fitted)
+        proj = np.broadcast_to(np.eye(2), pts.shape[:3] + (2, 2)).copy()
+        for i, pr in enumerate(projs):
+            proj[i, :len(pr)] = pr
+        every = max(1, steps // POLISH_SNAPSHOTS)
+        marks = {min(steps, every * k) for k in range(1, POLISH_SNAPSHOTS + 1)} | {steps}
+        _, shots = refine_points(pts, nxt, mask, outlines,
+                                 RefineConfig(steps=steps, lr=POLISH_LR), proj=proj,
+                                 snapshots=tuple(sorted(marks)))
+    out, unclean = [], []
+    for i, cs in enumerate(fitted):
+        keep = cs
+        for _, snap in reversed(shots):
+            cand = CurveSet(snap[i, :cs.topology.n_curves], cs.topology, None, cs.transform,
+                            cs.character, cs.template, cs.origin)
+            if not problems(cand.outline()):
+                keep = cand
+                break
+        else:
+            if problems(keep.outline()):
+                unclean.append(i)
+        out.append(keep)
+    return out, unclean
+
+
 def refine_clean(curves: list[CurveSet], outlines, steps: int = POLISH_STEPS,
                  max_error: float | None = None, max_curves: int = 96) -> list[CurveSet]:
     """Refinement that keeps the outline right (docs/accuracy.md, structure): the curves
     fitted to their outlines by correspondence (:func:`glyphvec.geometry.fitting.fit_constrained`: the
     on-curve points in order along the outline, on its corners, straight edges straight;
-    with ``max_error``, split until each curve is within it), then polished by the surface
+    with ``max_error``, split until each is within it), then polished by the surface
     loss with corners and straight edges held.  The polish is recorded at a few steps and
     each glyph keeps the last recorded state that :mod:`glyphvec.geometry.structure` finds
     clean (the fit itself when none is).
@@ -312,49 +357,84 @@ def refine_clean(curves: list[CurveSet], outlines, steps: int = POLISH_STEPS,
     from glyphvec.geometry.structure import problems
     if not curves:
         return curves
-    done = [fit_constrained(cs, o, max_error, max_curves) for cs, o in zip(curves, outlines)]
-    fitted = [d[0] for d in done]
-    shots = []
-    if steps > 0:
-        pts, nxt, mask = _pack(fitted)
-        proj = np.broadcast_to(np.eye(2), pts.shape[:3] + (2, 2)).copy()
-        for i, (_, pr) in enumerate(done):
-            proj[i, :len(pr)] = pr
-        every = max(1, steps // POLISH_SNAPSHOTS)
-        marks = {min(steps, every * k) for k in range(1, POLISH_SNAPSHOTS + 1)} | {steps}
-        _, shots = refine_points(pts, nxt, mask, outlines,
-                                 RefineConfig(steps=steps, lr=POLISH_LR), proj=proj,
-                                 snapshots=tuple(sorted(marks)))
-    out = []
-    for i, cs in enumerate(fitted):
-        keep = cs
-        for _, snap in reversed(shots):
-            cand = CurveSet(snap[i, :cs.topology.n_curves], cs.topology, None, cs.transform,
-                            cs.character, cs.template, cs.origin)
+    done = _each(lambda cs, o: fit_constrained(cs, o, max_error, max_curves), curves, outlines)
+    out, unclean = _polish_clean([d[0] for d in done], [d[1] for d in done], outlines, steps)
+    for i in unclean:  # not even the fit: more curves where it is worst
+        for px in LAST_RESORT_PX:
+            if max_error and px >= max_error:
+                continue
+            cand = fit_constrained(curves[i], outlines[i], px, max_curves)[0]
             if not problems(cand.outline()):
-                keep = cand
+                out[i] = cand
                 break
-        else:
-            if problems(keep.outline()):  # not even the fit: more curves where it is worst
-                for px in LAST_RESORT_PX:
-                    if max_error and px >= max_error:
-                        continue
-                    cand = fit_constrained(curves[i], outlines[i], px, max_curves)[0]
-                    if not problems(cand.outline()):
-                        keep = cand
-                        break
-        out.append(keep)
+    return out
+
+
+def refine_compatible(curves: list[list[CurveSet]], outlines: list[list], steps: int | None = None,
+                      max_error: float | None = None, max_curves: int = 96
+                      ) -> list[list[CurveSet]]:
+    """:func:`refine_clean` of the same letters in several masters (``curves[m][j]``: master
+    ``m``, letter ``j``) so that each letter has the same topology and curve order in every
+    master (:func:`glyphvec.geometry.fitting.fit_compatible`: with ``max_error``, a curve is
+    split in all masters where any needs it).  A letter that is not clean in some master
+    even as fitted is fitted again in all of them with curves split until each is within
+    ``LAST_RESORT_PX``.  Raises :class:`~glyphvec.geometry.fitting.IncompatibleError` (its
+    ``letter`` set to ``j``) where a master's contours do not stand for the loops."""
+    from glyphvec.geometry.fitting import IncompatibleError, fit_compatible
+    from glyphvec.geometry.structure import problems
+    steps = POLISH_STEPS if steps is None else steps
+    n_m, n_l = len(curves), len(curves[0]) if curves else 0
+
+    def fit(j, px):
+        try:
+            return fit_compatible([curves[m][j] for m in range(n_m)],
+                                  [outlines[m][j] for m in range(n_m)], px, max_curves)
+        except IncompatibleError as e:
+            e.letter = j
+            raise
+    done = [fit(j, max_error) for j in range(n_l)]
+    out = [[None] * n_l for _ in range(n_m)]
+    bad = set()
+    for m in range(n_m):
+        got, unclean = _polish_clean([done[j][m][0] for j in range(n_l)],
+                                     [done[j][m][1] for j in range(n_l)], outlines[m], steps)
+        out[m] = got
+        bad |= set(unclean)
+    for j in sorted(bad):
+        for px in LAST_RESORT_PX:
+            if max_error and px >= max_error:
+                continue
+            cand = [cs for cs, _ in fit(j, px)]
+            if not any(problems(cs.outline()) for cs in cand):
+                for m in range(n_m):
+                    out[m][j] = cand[m]
+                break
     return out
 
 
 def refined(curves, targets, steps: int | None, max_error: float | None = None,
-            max_curves: int = 96):
+            max_curves: int = 96, network_only: bool = False):
     """The curves refined against their targets (canvas outlines) so that they stay right
-    as outlines (:func:`refine_clean`); ``steps=0``: as given, ``None``: the default
-    polish.  With ``max_error`` (pixels at 128²), curves are split until each is within
-    it."""
+    as outlines (:func:`refine_clean`); ``None``: the default polish.  With ``max_error``
+    (pixels at 128²), curves are split until each is within it.
+
+    ``steps=0`` (``--no-refine``): the network's curves, with curves that double back made
+    straight (:func:`glyphvec.geometry.fitting.straighten_folds`); a glyph whose curves
+    still fold or cross (:mod:`glyphvec.geometry.structure`) is fitted to its target by
+    correspondence, without the polish (:func:`refine_clean` with no steps), so that what
+    is written is clean.  ``network_only``: not even that (the network's one-pass figure,
+    ``glyphvec eval --no-refine``)."""
     steps = POLISH_STEPS if steps is None else steps
-    if steps <= 0 and not max_error:  # the network's curves, without their folds
+    if steps <= 0 and not max_error:
         from glyphvec.geometry.fitting import straighten_folds
-        return [straighten_folds(cs) for cs in curves]
+        from glyphvec.geometry.structure import problems
+        out = [straighten_folds(cs) for cs in curves]
+        if network_only:
+            return out
+        bad = [i for i, cs in enumerate(out)
+               if targets[i] is not None and targets[i].contours and problems(cs.outline())]
+        for i, cs in zip(bad, refine_clean([out[i] for i in bad], [targets[i] for i in bad],
+                                           0, None, max_curves)):
+            out[i] = cs
+        return out
     return refine_clean(curves, targets, steps, max_error, max_curves)

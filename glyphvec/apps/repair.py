@@ -99,7 +99,17 @@ def repair_batch(pred, rasters, transforms, chars, fulls=None, steps: int = REPA
         cfg = last if n == passes - 1 else mid
         for k, cs in zip(ok, refine([curves[k] for k in ok], [targets[k] for k in ok], cfg)):
             curves[k] = cs
-    return [straighten_folds(cs) for cs in curves]  # no curve doubling back
+    curves = [straighten_folds(cs) for cs in curves]  # no curve doubling back
+    # a glyph whose curves still fold or cross: fitted by correspondence to its target (the
+    # image's contour with the gaps filled from the prior), as `vectorize --no-refine` does
+    from glyphvec.apps.refine import refine_clean
+    from glyphvec.geometry.structure import problems
+    for k in todo:
+        if problems(curves[k].outline()):
+            t = target(k, curves[k])
+            if t.contours:
+                curves[k] = refine_clean([curves[k]], [t], 0)[0]
+    return curves
 
 
 def _filled(seen: np.ndarray, cs: CurveSet) -> np.ndarray:

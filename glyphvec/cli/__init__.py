@@ -47,3 +47,31 @@ main.add_command(library.interpolate)
 main.add_command(library.mix)
 main.add_command(library.repair)
 main.add_command(library.explore)
+
+
+def run() -> None:
+    """The ``glyphvec`` console script: :func:`main`, then an exit that skips tearing the
+    interpreter down.  Once torch and numba are loaded, the interpreter's shutdown (module
+    by module, object by object) takes ~0.5 s on the project machine (docs/benchmarks.md),
+    longer than some commands' work; every file is written and closed by then, the exit
+    handlers (``atexit``: temporary folders, worker pools) still run, and the streams are
+    flushed first."""
+    import atexit
+    import os
+    import sys
+    try:
+        main()
+        code = 0
+    except SystemExit as e:
+        if e.code is None or isinstance(e.code, int):
+            code = e.code or 0
+        else:  # sys.exit("message")
+            print(e.code, file=sys.stderr)
+            code = 1
+    atexit._run_exitfuncs()
+    for stream in (sys.stdout, sys.stderr):
+        try:
+            stream.flush()
+        except (OSError, ValueError):  # a closed pipe: nothing more to say on it
+            pass
+    os._exit(code)

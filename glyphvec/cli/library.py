@@ -128,7 +128,7 @@ def mix(style, structure, letter, model, grid, out, force):
     from glyphvec.apps.predict import Predictor
     check_out_dir(out)
     pred = Predictor(model)
-    r = mix_glyphs(pred, style, structure, letter, out, force, grid)
+    r = mix_glyphs(pred, style, structure, letter, out, force, grid, log=log)
     log(f"wrote {', '.join(str(p) for p in r)}")
 
 

@@ -26,7 +26,8 @@ from glyphvec.cli.common import Ctx, check_out_dir, fail, handle_errors, log, pa
 @click.option("--jobs", default=1, show_default=True, help="Worker processes (one model each).")
 @click.option("--refine-steps", default=None, type=click.IntRange(min=0),
               help="Refinement steps against the exact outline (default: 150).")
-@click.option("--no-refine", is_flag=True, help="The raw network output (--refine-steps 0).")
+@click.option("--no-refine", is_flag=True, help="The network's curves, not refined (--refine-steps 0); a glyph whose "
+              "curves would fold or cross is fitted to its outline, without the polish.")
 @click.option("--max-error", default=None, type=click.FloatRange(min=0.01),
               help="Adaptive: split curves until each is within PX pixels (at 128²).")
 @click.option("--format", "formats", default="svg,ufo,json", show_default=True,

@@ -40,7 +40,7 @@ def _sq_error(pts, M, i0, step, t, ax, ay, cx, cy, bx, by):
     return err
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def piece_fit(pts, M, i0, i1, reparam):
     """Control point (bx, by) and squared error sum of the least-squares quadratic from
     sample ``i0`` to ``i1`` (inclusive, indices modulo ``M``) of ``pts``."""
@@ -82,7 +82,7 @@ def piece_fit(pts, M, i0, i1, reparam):
     return bx, by, _sq_error(pts, M, i0, 1, t, ax, ay, cx, cy, bx, by)
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def slide(pts, corner, idx, passes, tries, reparam):
     """Move the on-curve points at sample ``idx`` (unwrapped, increasing, one turn) that
     are not on corners between their neighbours to lower the fit error of their curves."""
@@ -121,13 +121,13 @@ def slide(pts, corner, idx, passes, tries, reparam):
     return idx
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _arc(cum, L, M, i):
     """Arc length at unwrapped sample index ``i`` (``cum``: prefix lengths, ``L``: one turn)."""
     return cum[i % M] + (i // M) * L
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def chord_fit_error(pts, cum, L, i0, i1, stride):
     """Squared error sum (times ``stride``) of the least-squares quadratic from sample
     ``i0`` to ``i1`` with chord-length parameters, on every ``stride``-th sample: the
@@ -150,7 +150,7 @@ def chord_fit_error(pts, cum, L, i0, i1, stride):
     return _sq_error(pts, M, i0, stride, t, ax, ay, cx, cy, bx, by) * stride
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def span_errors(pts, cand, max_span, stride):
     """E[i, s]: :func:`chord_fit_error` of the piece from candidate ``cand[i]`` to the
     candidate ``s`` further on (cyclic, unwrapped by the contour's length), s <= max_span."""
@@ -171,7 +171,7 @@ def span_errors(pts, cand, max_span, stride):
     return E
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def place(unary, is_corner, E, starts, corner_penalty, fit_weight):
     """The dynamic programme of :func:`glyphvec.geometry.fitting.place_points`: for each
     start candidate, positions (candidate indices, walked from it) of the n on-curve points

@@ -223,14 +223,15 @@ def slide(ct: Contour, idx: np.ndarray) -> np.ndarray:
 
 def _loop_points(ct: Contour, idx: np.ndarray) -> np.ndarray:
     """(n, 2, 2) on-curve points and fitted control points of a loop at sample ``idx``."""
+    from glyphvec.geometry._fitting_numba import piece_fit
     M = len(ct)
     n = len(idx)
+    pts = np.ascontiguousarray(ct.pts)
     out = np.zeros((n, 2, 2))
     for k in range(n):
-        i0, i1 = idx[k], idx[(k + 1) % n] + (M if k + 1 == n else 0)
-        q = _piece(ct, i0, i1)
-        out[k, 0] = q[0]
-        out[k, 1] = fit_piece(q)[0]
+        i0, i1 = int(idx[k]), int(idx[(k + 1) % n] + (M if k + 1 == n else 0))
+        out[k, 0] = pts[i0 % M]
+        out[k, 1] = piece_fit(pts, M, i0, i1, REPARAM)[:2]
     return out
 
 
@@ -347,30 +348,16 @@ def _fit_loop(ct: Contour, guess: np.ndarray, origin: list, max_error_px, budget
 NEW_LOOP_CURVES = 8
 
 
-def fit_constrained(cs: CurveSet, target, max_error_px: float | None = None,
-                    max_curves: int = 96) -> tuple[CurveSet, np.ndarray]:
-    """The curves ``cs`` (canvas) fitted to the outline ``target`` (canvas) by
-    correspondence (module docstring).  Topology and curve order are kept where the
-    glyph's contours and the template's loops stand for each other one to one; with
-    ``max_error_px``, curves whose piece is fitted worse than that are split (their halves
-    keep the curve's place and ``origin``) until all are within it or the glyph has
-    ``max_curves`` curves.  Where they are not one to one, the outline wins over the
-    template: a loop with no contour to stand for is dropped, and a contour with no loop
-    (a letter drawn in more pieces than its template has loops) gets a loop of its own
-    (``NEW_LOOP_CURVES`` curves, or one per corner, origin -1), after the others.
-
-    Also returns, per point, the projection (C, 2, 2, 2) onto where it may move in a later
-    polish and stay right: 0 for an on-curve point on a corner, ``d dᵀ`` for a point on a
-    straight source edge of direction ``d`` (on-curve points on it, control points of a
-    piece wholly on it), the identity otherwise."""
+def _loop_jobs(cs: CurveSet, target) -> list[tuple]:
+    """What :func:`fit_constrained` fits: per loop kept, (contour walked in the loop's
+    direction, the loop's on-curve points as guesses, their origins); loops with no contour
+    are left out, contours with no loop get a new one (origin -1) after the others."""
     contours = [sample_contour(c) for c in target.contours]
     contours = [c for c in contours if len(c) >= 3]
     sizes = list(cs.topology.loop_sizes)
     starts = np.r_[0, np.cumsum(sizes)[:-1]]
     loops_pts = [cs.points[s:s + n, 0] for s, n in zip(starts, sizes)]
     which = match_loops(loops_pts, contours)
-    new_pts, new_sizes, new_origin, new_proj = [], [], [], []
-    budget = max_curves - cs.topology.n_curves
     jobs = []
     for li, (s, n) in enumerate(zip(starts, sizes)):
         j = which[li]
@@ -388,8 +375,30 @@ def fit_constrained(cs: CurveSet, target, max_error_px: float | None = None,
             continue
         guess = ct.pts[np.linspace(0, len(ct), n, endpoint=False).astype(int)]
         jobs.append((ct, guess, [-1] * n))
+    return jobs
+
+
+def fit_constrained(cs: CurveSet, target, max_error_px: float | None = None,
+                    max_curves: int = 96) -> tuple[CurveSet, np.ndarray]:
+    """The curves ``cs`` (canvas) fitted to the outline ``target`` (canvas) by
+    correspondence (module docstring).  Topology and curve order are kept where the
+    glyph's contours and the template's loops stand for each other one to one; with
+    ``max_error_px``, curves whose piece is fitted worse than that are split (their halves
+    keep the curve's place and ``origin``) until all are within it or the glyph has
+    ``max_curves`` curves.  Where they are not one to one, the outline wins over the
+    template: a loop with no contour to stand for is dropped, and a contour with no loop
+    (a letter drawn in more pieces than its template has loops) gets a loop of its own
+    (``NEW_LOOP_CURVES`` curves, or one per corner, origin -1), after the others.
+
+    Also returns, per point, the projection (C, 2, 2, 2) onto where it may move in a later
+    polish and stay right: 0 for an on-curve point on a corner, ``d dᵀ`` for a point on a
+    straight source edge of direction ``d`` (on-curve points on it, control points of a
+    piece wholly on it), the identity otherwise."""
+    jobs = _loop_jobs(cs, target)
     if not jobs:  # nothing to fit to: the curves as they are
         return cs, np.broadcast_to(np.eye(2), (cs.topology.n_curves, 2, 2, 2)).copy()
+    budget = max_curves - cs.topology.n_curves
+    new_pts, new_sizes, new_origin, new_proj = [], [], [], []
     for ct, guess, origin in jobs:
         pts, proj, origin, added = _fit_loop(ct, guess, origin, max_error_px, budget)
         budget -= added
@@ -400,6 +409,85 @@ def fit_constrained(cs: CurveSet, target, max_error_px: float | None = None,
     out = CurveSet(np.concatenate(new_pts), Topology(tuple(new_sizes)), None, cs.transform,
                    cs.character, cs.template, np.array(new_origin))
     return out, np.concatenate(new_proj)
+
+
+class IncompatibleError(ValueError):
+    """The masters of :func:`fit_compatible` cannot have the same curves: ``master`` (its
+    index) is drawn in pieces that do not stand for the template's loops one to one."""
+
+    def __init__(self, master: int, reason: str):
+        super().__init__(reason)
+        self.master = master
+
+
+def _split_at(ct: Contour, idx: np.ndarray, k: int, where: int) -> int | None:
+    """A sample index inside curve ``k``'s piece to split it at (``where`` if it is
+    inside, else the middle), or None where the piece is too short to split."""
+    n = len(idx)
+    i0, i1 = int(idx[k]), int(idx[(k + 1) % n] + (len(ct) if k + 1 == n else 0))
+    w = int(where) if i0 < where < i1 else (i0 + i1) // 2
+    return w if i0 < w < i1 else None
+
+
+def fit_compatible(css: list[CurveSet], targets, max_error_px: float | None = None,
+                   max_curves: int = 96) -> list[tuple[CurveSet, np.ndarray]]:
+    """:func:`fit_constrained` of one letter in several masters so that every master gets
+    the same topology and curve order (interpolation-compatible): each master's loops must
+    stand for its contours one to one (else :class:`IncompatibleError`); with
+    ``max_error_px``, a curve is split in *every* master where *any* master's piece is fitted
+    worse than that (the union of what each needs), each master splitting at its own worst
+    sample, until all are within it or a master has ``max_curves`` curves."""
+    jobs = []
+    for m, (cs, t) in enumerate(zip(css, targets)):
+        jm = _loop_jobs(cs, t)
+        n_loops = len(cs.topology.loop_sizes)
+        if len(jm) != n_loops or any(o == -1 for _, _, org in jm for o in org):
+            n_ct = len([c for c in t.contours if len(c)])
+            raise IncompatibleError(m, f"drawn in {n_ct} contour(s) that do not stand for the "
+                                       f"template's {n_loops} loop(s) one to one")
+        jobs.append(jm)
+    idx = [[slide(ct, place_points(ct, guess)) for ct, guess, _ in jm] for jm in jobs]
+    origin = [list(org) for _, _, org in jobs[0]]
+    if max_error_px:
+        total = sum(len(o) for o in origin)
+        for _ in range(8):
+            grown = False
+            for li in range(len(origin)):
+                errs = [_piece_errors_px(jobs[m][li][0], idx[m][li]) for m in range(len(css))]
+                worst = np.max([e for e, _ in errs], axis=0)
+                ins = {}
+                for k in np.argsort(-worst):
+                    if worst[k] <= max_error_px or total + len(ins) >= max_curves:
+                        break
+                    at = [_split_at(jobs[m][li][0], idx[m][li], int(k), errs[m][1][k])
+                          for m in range(len(css))]
+                    if all(w is not None for w in at):
+                        ins[int(k)] = at
+                if not ins:
+                    continue
+                grown = True
+                total += len(ins)
+                for m in range(len(css)):
+                    new = []
+                    for k, i in enumerate(idx[m][li]):
+                        new.append(int(i))
+                        if k in ins:
+                            new.append(ins[k][m])
+                    idx[m][li] = slide(jobs[m][li][0], np.array(new, np.int64))
+                org = []
+                for k, o in enumerate(origin[li]):
+                    org += [o, o] if k in ins else [o]
+                origin[li] = org
+            if not grown:
+                break
+    out = []
+    for m, cs in enumerate(css):
+        pts = [_loop_points(ct, ix) for (ct, _, _), ix in zip(jobs[m], idx[m])]
+        proj = [_freedom(ct, ix) for (ct, _, _), ix in zip(jobs[m], idx[m])]
+        out.append((CurveSet(np.concatenate(pts), Topology(tuple(len(p) for p in pts)), None,
+                             cs.transform, cs.character, cs.template,
+                             np.array(sum(origin, []))), np.concatenate(proj)))
+    return out
 
 
 def straighten_folds(cs: CurveSet) -> CurveSet:
