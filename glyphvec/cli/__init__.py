@@ -43,6 +43,7 @@ main.add_command(vectorize.eval_cmd)
 from glyphvec.cli import library  # noqa: E402
 main.add_command(library.index_cmd)
 main.add_command(library.neighbors)
+main.add_command(library.blend)
 main.add_command(library.interpolate)
 main.add_command(library.mix)
 main.add_command(library.repair)

@@ -81,7 +81,35 @@ def neighbors(query, index_path, k, letter, model, as_json, out):
         log(f"wrote {out}")
 
 
-# -- interpolate / mix / repair ----------------------------------------------------------
+# -- blend / interpolate / mix / repair --------------------------------------------------
+@click.command()
+@click.argument("fonts", nargs=-1, required=True, type=click.Path(path_type=Path))
+@click.option("-o", "--output", "out", required=True, type=click.Path(path_type=Path))
+@click.option("--letters", default=None,
+              help="Characters (default: those of the model's that every font has).")
+@click.option("--max-error", default=None, type=click.FloatRange(min=0.01),
+              help="Split curves (in every master alike) until each is within PX pixels "
+                   "(at 128²).")
+@click.option("--name", default=None, help="The output's name (default: from the fonts).")
+@click.option("--model", "model", default=None, type=click.Path(path_type=Path))
+@click.option("--force", is_flag=True)
+@handle_errors
+def blend(fonts, out, letters, max_error, name, model, force):
+    """A variable font from FONTS: the first is the default master, each other one the far
+    end of an axis of its own (B001, B002, ...: 0 to 100)."""
+    from glyphvec.apps.blend import blend_fonts
+    from glyphvec.apps.predict import Predictor
+    if len(fonts) < 2:
+        raise click.UsageError("blend needs at least two fonts")
+    check_out_dir(out)
+    pred = Predictor(model)
+    chosen = parse_letters(letters) if letters else None
+    r = blend_fonts(pred, list(fonts), out, chosen, max_error, force, name)
+    log(f"wrote {r['variable_font']}, {r['designspace']} and {len(r['masters'])} master UFOs "
+        f"({r['glyphs']} glyphs; axes " + ", ".join(f"{t} {n!r}" for t, n in r["axes"]) + ")")
+
+
+
 @click.command()
 @click.argument("a")
 @click.argument("b")

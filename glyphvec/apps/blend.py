@@ -1,0 +1,329 @@
+"""``glyphvec blend``: a variable font from any fonts.
+
+Every font's glyph of a letter comes out of refinement with the template's curves in the
+template's order (:func:`glyphvec.apps.refine.refine_compatible`), so the fonts' outputs are
+interpolation-compatible masters, however unrelated the fonts are.  The first font is the
+default master; each other font is the far end of an axis of its own:
+
+- axis ``B001``, ``B002``, ... (custom tags), named "to <family style>", from 0 (the first
+  font) to 100 (that font), default 0; named instances at 25, 50 and 75 on each axis;
+- every master in the first font's units per em (outlines and advances of the others
+  scaled), with the first font's vertical metrics; start points and directions as the
+  template's (outer contours counter-clockwise in the UFOs, clockwise in the TTF);
+- straight curves are written as quadratics with their control point on the chord (never
+  as lines), so that every master has the same points;
+- ``--max-error PX`` splits a curve in every master where any master needs it.
+
+Written: ``OUT/<name>.designspace``, ``OUT/<name>-masters/<stem>.ufo`` (one per font) and
+``OUT/<name>-VF.ttf`` (fontTools' varLib from TrueType masters built in memory).  Everything
+is built before anything is written, and every file is written under a temporary name.
+"""
+from __future__ import annotations
+
+import io
+import re
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+
+from glyphvec.errors import GlyphError, GlyphvecError
+from glyphvec.geometry.outline import Outline
+
+#: where each named instance sits on its axis (0: the first font, 100: the other)
+INSTANCE_STOPS = (25, 50, 75)
+
+
+def axis_tag(i: int) -> str:
+    """The tag of the axis towards the ``i``-th other font (1-based): B001, B002, ..."""
+    return f"B{i:03d}"
+
+
+class _CurvesOnly:
+    """Draws an outline with every segment a quadratic (``qCurveTo``), straight ones too:
+    compatible masters need the same points, and a straight piece in one master may be
+    curved in another."""
+
+    def __init__(self, outline: Outline):
+        self.outline = outline
+
+    def draw(self, pen) -> None:
+        for c in self.outline.contours:
+            pen.moveTo(tuple(c[0, 0]))
+            for _, p1, p2 in c:
+                pen.qCurveTo(tuple(p1), tuple(p2))
+            pen.closePath()
+
+
+def _oriented(outline: Outline, reverse: list[bool]) -> Outline:
+    """The outline with the contours flagged in ``reverse`` reversed (start point kept)."""
+    from glyphvec.output.export import reverse_contour
+    return Outline([reverse_contour(c) if r else c for c, r in zip(outline.contours, reverse)])
+
+
+def _directions(outline: Outline) -> list[bool]:
+    """Which contours :func:`glyphvec.output.export.orient` would reverse."""
+    from glyphvec.output.export import orient
+    got = orient(outline, y_up=True)
+    return [not np.array_equal(a, b) for a, b in zip(outline.contours, got.contours)]
+
+
+def _name(paths: list[Path], infos) -> str:
+    raw = "-".join(re.sub(r"[^A-Za-z0-9]", "", (i.family or p.stem))[:16] or "Font"
+                   for p, i in zip(paths, infos))
+    return raw[:60] + "-Blend"
+
+
+def _ufo(glyphs, info, upm: int, metrics):
+    """A ufoLib2 Font of (char, outline in units, advance), curves only, integer grid."""
+    import ufoLib2
+    from fontTools.pens.roundingPen import RoundingPen
+    from glyphvec.output.export import _glyph_name
+    font = ufoLib2.Font()
+    fi = font.info
+    fi.familyName = info.family or "Untitled"
+    fi.styleName = info.style or "Regular"
+    fi.unitsPerEm = upm
+    fi.ascender, fi.descender = int(round(metrics.ascender)), int(round(metrics.descender))
+    if metrics.x_height:
+        fi.xHeight = int(round(metrics.x_height))
+    if metrics.cap_height:
+        fi.capHeight = int(round(metrics.cap_height))
+    used: set = {".notdef"}
+    notdef = font.newGlyph(".notdef")
+    notdef.width = upm // 2
+    order = [".notdef"]
+    for char, outline, advance in glyphs:
+        name = _glyph_name(char, used)
+        g = font.newGlyph(name)
+        g.unicodes = [ord(char)]
+        g.width = int(round(advance))
+        _CurvesOnly(outline).draw(RoundingPen(g.getPen()))
+        order.append(name)
+    font.glyphOrder = order
+    font.lib["public.glyphOrder"] = order
+    return font
+
+
+def _ttf(glyphs, info, upm: int, metrics):
+    """A TrueType master (fontTools FontBuilder) of the same glyphs: clockwise outer
+    contours, every point as in the UFO."""
+    from fontTools.fontBuilder import FontBuilder
+    from fontTools.pens.reverseContourPen import ReverseContourPen
+    from fontTools.pens.roundingPen import RoundingPen
+    from fontTools.pens.ttGlyphPen import TTGlyphPen
+    from fontTools.ttLib import TTFont
+    from glyphvec.output.export import _glyph_name
+    from glyphvec.output.fontfile import _notdef, _ps_name
+    fb = FontBuilder(upm, isTTF=True)
+    used = {".notdef"}
+    names, cmap, glyf, hmtx = [".notdef"], {}, {}, {}
+    pen = TTGlyphPen(None)
+    _notdef(pen, upm, upm // 2)
+    glyf[".notdef"] = pen.glyph()
+    hmtx[".notdef"] = (upm // 2, upm // 20)
+    for char, outline, advance in glyphs:
+        name = _glyph_name(char, used)
+        names.append(name)
+        cmap[ord(char)] = name
+        pen = TTGlyphPen(None)
+        _CurvesOnly(outline).draw(RoundingPen(ReverseContourPen(pen)))
+        g = pen.glyph()
+        glyf[name] = g
+        hmtx[name] = (int(round(advance)), 0)
+    fb.setupGlyphOrder(names)
+    fb.setupCharacterMap(cmap)
+    fb.setupGlyf(glyf)
+    for name in names:  # left side bearings from the compiled glyphs' bounds
+        g = fb.font["glyf"][name]
+        g.recalcBounds(fb.font["glyf"])
+        hmtx[name] = (hmtx[name][0], int(getattr(g, "xMin", 0)))
+    fb.setupHorizontalMetrics(hmtx)
+    asc, desc = int(round(metrics.ascender)), int(round(metrics.descender))
+    fb.setupHorizontalHeader(ascent=asc, descent=desc)
+    fam, sty = info.family or "Untitled", info.style or "Regular"
+    fb.setupNameTable({"familyName": fam, "styleName": sty, "psName": _ps_name(info),
+                       "uniqueFontIdentifier": f"glyphvec blend: {fam} {sty}",
+                       "fullName": f"{fam} {sty}", "version": "Version 1.000"})
+    os2 = dict(sTypoAscender=asc, sTypoDescender=desc, sTypoLineGap=0,
+               usWinAscent=max(asc, 0), usWinDescent=max(-desc, 0))
+    if metrics.x_height:
+        os2["sxHeight"] = int(round(metrics.x_height))
+    if metrics.cap_height:
+        os2["sCapHeight"] = int(round(metrics.cap_height))
+    fb.setupOS2(**os2)
+    fb.setupPost()
+    from fontTools.misc.timeTools import timestampNow
+    now = timestampNow()  # SOURCE_DATE_EPOCH when set
+    fb.updateHead(created=now, modified=now)
+    buf = io.BytesIO()
+    fb.save(buf)
+    buf.seek(0)
+    return TTFont(buf)
+
+
+#: a joint is smooth where, in every master, its handles turn by less than this (sine)
+SMOOTH_SIN = 0.1
+
+
+def smooth_joints(css: list) -> list:
+    """The masters' curves of one letter with every joint that is smooth in all of them
+    (handles within ``SMOOTH_SIN`` of a straight line through the on-curve point, pointing
+    on) made exactly smooth, at the same ratio between its handles in every master: an
+    on-curve point moved onto its handles' line, so that no instance between the masters
+    has a kink there (``fontTools.varLib.interpolatable``'s kink check).  A letter that
+    this would make unclean is left as it was."""
+    from glyphvec.geometry.curves import CurveSet
+    from glyphvec.geometry.structure import problems
+    topo = css[0].topology
+    pts = np.stack([cs.points for cs in css])  # (M, C, 2, 2)
+    starts = np.r_[0, np.cumsum(topo.loop_sizes)[:-1]]
+    prev = np.concatenate([np.roll(np.arange(s, s + n), 1)
+                           for s, n in zip(starts, topo.loop_sizes)])
+    p, cp, cn = pts[:, :, 0], pts[:, prev, 1], pts[:, :, 1]
+    d0, d1 = p - cp, cn - p
+    l0, l1 = np.linalg.norm(d0, axis=-1), np.linalg.norm(d1, axis=-1)
+    ok = (l0 > 1e-9) & (l1 > 1e-9)
+    cross = d0[..., 0] * d1[..., 1] - d0[..., 1] * d1[..., 0]
+    dot = (d0 * d1).sum(-1)
+    sin = np.where(ok, np.abs(cross) / np.maximum(l0 * l1, 1e-18), 1.0)
+    smooth = np.all(ok & (sin < SMOOTH_SIN) & (dot > 0), axis=0)  # (C,)
+    if not smooth.any():
+        return css
+    r = (l0 / np.maximum(l0 + l1, 1e-18)).mean(0)  # one ratio for all masters
+    new = pts.copy()
+    moved = cp + r[None, :, None] * (cn - cp)
+    new[:, smooth, 0] = moved[:, smooth]
+    out = [CurveSet(new[m], cs.topology, cs.strokes, cs.transform, cs.character, cs.template,
+                    cs.origin) for m, cs in enumerate(css)]
+    if any(problems(cs.outline()) for cs in out):
+        return css
+    return out
+
+
+def blend_masters(pred, paths: list[Path], letters: str | None, max_error: float | None = None,
+                  refine_steps: int | None = None):
+    """The masters: per font, its info and [(char, outline in the first font's units,
+    advance)], every letter compatible across fonts; ``letters`` None: those every font
+    has.  Errors name the font and letter."""
+    from glyphvec.apps.refine import refine_compatible
+    from glyphvec.geometry.fitting import IncompatibleError
+    from glyphvec.inputs.canvas import sample_letters
+    from glyphvec.inputs.fonts import FontSource
+    if len(paths) < 2:
+        raise GlyphvecError("blend needs at least two fonts", paths[0] if paths else "")
+    srcs = [FontSource(p) for p in paths]
+    if letters is None:  # the letters every font has
+        letters = [ch for ch in pred.alphabet if all(src.has(ch) for src in srcs)]
+        if not letters:
+            raise GlyphvecError("the fonts have no letter of the model's in common", paths[0])
+    letters = [ch for ch in letters if pred.has(ch)]
+    if not letters:
+        raise GlyphvecError("none of the letters has a template in the model", paths[0])
+    samples = []
+    for p, src in zip(paths, srcs):
+        got, errors = sample_letters(src, letters)
+        if errors:
+            e = errors[0]
+            raise GlyphError(f"{e.message}: every font of a blend needs every letter (choose "
+                             f"them with --letters)", p, e.glyph)
+        samples.append(got)
+    curves = [pred.curves([s.raster for s in S], [s.char for s in S],
+                          [s.transform for s in S]) for S in samples]
+    try:
+        refined = refine_compatible(curves, [[s.outline for s in S] for S in samples],
+                                    refine_steps, max_error)
+    except IncompatibleError as e:
+        raise GlyphError(f"cannot be made compatible with the other masters: {e} (leave the "
+                         f"letter out with --letters)",
+                         paths[e.master], letters[e.letter]) from None
+    for j in range(len(letters)):
+        for m, cs in enumerate(smooth_joints([css[j] for css in refined])):
+            refined[m][j] = cs
+    upm = int(srcs[0].info.units_per_em)
+    masters = []
+    for src, S, css in zip(srcs, samples, refined):
+        k = upm / float(src.info.units_per_em)
+        glyphs = [(s.char, Outline([c * k for c in cs.outline("source").contours]),
+                   s.advance * k) for s, cs in zip(S, css)]
+        masters.append((src.info, glyphs))
+    # one direction per contour for all masters: the first font's (orient by geometry),
+    # so that no master's contour is reversed against the others'
+    ref = masters[0][1]
+    flips = [_directions(o) for _, o, _ in ref]
+    masters = [(info, [(ch, _oriented(o, f), a) for (ch, o, a), f in zip(gl, flips)])
+               for info, gl in masters]
+    return masters
+
+
+def blend_fonts(pred, paths: list[Path], out: Path, letters: str | None, max_error: float | None = None,
+                force: bool = False, name: str | None = None, refine_steps: int | None = None
+                ) -> dict:
+    """Write the designspace, master UFOs and variable TTF of ``paths`` (module doc)."""
+    from fontTools.designspaceLib import (AxisDescriptor, DesignSpaceDocument,
+                                          InstanceDescriptor, SourceDescriptor)
+    from fontTools import varLib
+    from glyphvec.files import atomic_path, atomic_write_bytes
+    from glyphvec.output.export import safe_stem, write_ufo
+    masters = blend_masters(pred, paths, letters, max_error, refine_steps)
+    infos = [info for info, _ in masters]
+    name = safe_stem(name or _name(paths, infos))
+    ds_path, vf_path = out / f"{name}.designspace", out / f"{name}-VF.ttf"
+    mdir = out / f"{name}-masters"
+    stems, used = [], set()
+    for i, p in enumerate(paths):
+        st = safe_stem(p.stem)
+        if st in used:
+            st = f"{st}-{i}"
+        used.add(st)
+        stems.append(st)
+    ufo_paths = [mdir / f"{st}.ufo" for st in stems]
+    for p in [ds_path, vf_path, *ufo_paths]:
+        if not force and p.exists():
+            raise GlyphvecError(f"output {p} exists (use --force to overwrite)", paths[0])
+    upm = int(infos[0].units_per_em)
+    metrics = replace(infos[0])  # the first font's vertical metrics for every master
+    doc = DesignSpaceDocument()
+    for i, info in enumerate(infos[1:], 1):
+        ax = AxisDescriptor()
+        ax.tag, ax.name = axis_tag(i), f"to {info.name or paths[i].stem}"[:60]
+        ax.minimum, ax.default, ax.maximum = 0, 0, 100
+        doc.addAxis(ax)
+    ufos, ttfs = [], []
+    for i, ((info, glyphs), up) in enumerate(zip(masters, ufo_paths)):
+        ufos.append(_ufo(glyphs, info, upm, metrics))
+        ttfs.append(_ttf(glyphs, info, upm, metrics))
+        src = SourceDescriptor()
+        src.path = str(up)
+        src.filename = str(up.relative_to(out))
+        src.name = f"master.{stems[i]}"
+        src.familyName, src.styleName = infos[0].family, info.style
+        src.location = {a.name: (100 if k == i else 0) for k, a in enumerate(doc.axes, 1)}
+        src.font = ttfs[-1]
+        doc.addSource(src)
+    fam = infos[0].family or "Untitled"
+    for i, info in enumerate(infos[1:], 1):
+        for stop in INSTANCE_STOPS:
+            inst = InstanceDescriptor()
+            inst.familyName = fam
+            inst.styleName = f"{info.family or paths[i].stem} {stop}"
+            inst.location = {a.name: (stop if k == i else 0) for k, a in enumerate(doc.axes, 1)}
+            doc.addInstance(inst)
+    try:
+        vf, _, _ = varLib.build(doc, exclude=["MVAR"])
+    except Exception as e:  # varLib's own errors name the glyph that does not fit
+        raise GlyphvecError(f"the masters do not compile into a variable font ({e})",
+                            paths[0]) from None
+    buf = io.BytesIO()
+    vf.save(buf)
+    for s in doc.sources:
+        s.font = None
+    out.mkdir(parents=True, exist_ok=True)
+    mdir.mkdir(exist_ok=True)
+    for font, up in zip(ufos, ufo_paths):
+        write_ufo(font, up, overwrite=force)
+    with atomic_path(ds_path, ".designspace") as tmp:
+        doc.write(str(tmp))
+    atomic_write_bytes(vf_path, buf.getvalue())
+    return {"designspace": ds_path, "variable_font": vf_path, "masters": ufo_paths,
+            "axes": [(a.tag, a.name) for a in doc.axes], "glyphs": len(masters[0][1])}
