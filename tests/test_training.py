@@ -255,3 +255,60 @@ def test_damage_outside_0_1_is_refused_before_anything_is_written(tiny_data, tmp
     r = _train(tiny_data, tmp_path / "r", 2, "--damage", "30")
     assert r.exit_code == 2 and "--damage" in r.output
     assert not (tmp_path / "r").exists()
+
+
+def test_bf16_loss_and_gradients_agree_with_fp32(tiny_data):
+    """One fixed batch through the same weights: the bf16 step (autocast, channels-last)
+    gives the fp32 loss within 1 %, every gradient tensor of more than 100 values at a
+    cosine similarity above 0.95 (measured 0.96-0.9999: bf16 keeps 8 bits of mantissa) and
+    the whole gradient above 0.99."""
+    import torch
+    from glyphvec.geometry.frame import pixel_grid
+    from glyphvec.model.dataset import GlyphData
+    from glyphvec.model.network import GlyphNet, ModelConfig
+    from glyphvec.model.training import (TrainConfig, collate, compute_loss, forward,
+                                         prepare_model)
+    data = GlyphData(Path(tiny_data), "train")
+    batch = collate([data.get(i) for i in range(min(8, len(data)))])
+    res = int(data.meta["field_res"])
+    grid = torch.tensor(pixel_grid(res))
+    got = {}
+    for precision in ("fp32", "bf16"):
+        torch.manual_seed(0)
+        cfg = TrainConfig(alignment=False, precision=precision,
+                          model=ModelConfig(alphabet=data.alphabet))
+        model = GlyphNet(cfg.model)
+        with torch.no_grad():  # the heads start at zero (the template): give the encoder a
+            for head in (model.head_points, model.head_strokes):  # gradient to compare
+                head.weight.normal_(0, 1e-2)
+        model.train()
+        net = prepare_model(model, cfg)
+        out = forward(net, batch["image"], batch["letter"], precision)
+        assert out["points"].dtype == torch.float32
+        loss, _ = compute_loss(out, batch, cfg, 10_000, grid, res)
+        loss.backward()
+        got[precision] = (loss.item(), {k: p.grad.clone() for k, p in model.named_parameters()
+                                        if p.grad is not None})
+        assert all(p.dtype == torch.float32 for p in model.parameters())  # fp32 master weights
+    (l32, g32), (l16, g16) = got["fp32"], got["bf16"]
+    assert abs(l16 - l32) <= 0.01 * abs(l32)
+    assert g32.keys() == g16.keys()
+    cos = torch.nn.functional.cosine_similarity
+    for k in g32:
+        a, b = g32[k].flatten(), g16[k].flatten()
+        if a.numel() > 100:
+            assert a.norm() > 0 and cos(a, b, dim=0) > 0.95, k
+    whole = [torch.cat([g[k].flatten() for k in g32]) for g in (g32, g16)]
+    assert cos(whole[0], whole[1], dim=0) > 0.99
+
+
+def test_bf16_training_resumes_exactly(tiny_data, tmp_path):
+    a, b = tmp_path / "a", tmp_path / "b"
+    assert _train(tiny_data, a, 4, "--precision", "bf16").exit_code == 0
+    assert _train(tiny_data, b, 2, "--precision", "bf16").exit_code == 0
+    r = _train(tiny_data, b, 4, "--resume")  # the run's precision is kept on resume
+    assert r.exit_code == 0, r.output
+    assert json.loads((b / "config.json").read_text())["precision"] == "bf16"
+    wa, wb = load_file(a / "model.safetensors"), load_file(b / "model.safetensors")
+    for k in wa:
+        assert np.array_equal(wa[k].numpy(), wb[k].numpy()), k

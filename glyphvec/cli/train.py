@@ -59,13 +59,18 @@ def _given_on_command_line(given: dict, renames: dict) -> dict:
 @click.option("--damage", default=0.0, show_default=True, type=click.FloatRange(0, 1),
               help="Fraction of input images damaged (erased blob, cut band, noise, blur; "
               "the target stays the clean outline): a prior for `repair`.")
+@click.option("--precision", type=click.Choice(["fp32", "bf16"]), default=None,
+              help="The network's arithmetic: bf16 autocast (AMX on this CPU; fp32 weights, "
+                   "optimizer and loss) or fp32. Default: TrainConfig's (docs/benchmarks.md).")
+@click.option("--compile", "compile_", is_flag=True,
+              help="torch.compile the network (a one-off compile, ~40 s here).")
 @click.option("--time-limit", default=0.0, help="Stop with a checkpoint after N minutes.")
 @click.option("--resume", is_flag=True, help="Continue the run in --out.")
 @handle_errors
 def train(data, out, steps, batch, lr, loss, no_surface, no_alignment, templates, ckpt_every,
           val_every, val_samples, width, seed, device, threads, coords, pool, template_hold,
           template_decay, time_limit, resume, align_region, lr_schedule, no_classifier,
-          damage):
+          damage, precision, compile_):
     """Train the predictor (also under torchrun --nproc_per_node=N)."""
     from glyphvec.model.checkpoint import resumed_settings
     from glyphvec.model.network import ModelConfig
@@ -80,7 +85,9 @@ def train(data, out, steps, batch, lr, loss, no_surface, no_alignment, templates
                   val_samples=val_samples, seed=seed, device=device, threads=threads,
                   time_limit_min=time_limit, template_hold=template_hold,
                   template_decay=template_decay, align_region=align_region,
-                  lr_schedule=lr_schedule, damage=damage)
+                  lr_schedule=lr_schedule, damage=damage, compile=compile_)
+    if precision:
+        fields["precision"] = precision
     cfg = TrainConfig(data=str(data), out=str(out), model=mc, **fields)
     if resume and (out / "config.json").exists():
         # the run's own settings, except what this command line says explicitly (e.g. more
@@ -90,7 +97,7 @@ def train(data, out, steps, batch, lr, loss, no_surface, no_alignment, templates
         explicit = _given_on_command_line(
             {k: v for k, v in fields.items() if k not in fixed},
             {"time_limit": "time_limit_min", "no_surface": "surface",
-             "no_alignment": "alignment"})
+             "no_alignment": "alignment", "compile_": "compile"})
         saved, kept = resumed_settings(
             out, TrainConfig, explicit, "run configuration",
             check=lambda d: ModelConfig.from_json(json.dumps(d["model"])))

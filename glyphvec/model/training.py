@@ -59,6 +59,11 @@ class TrainConfig:
     time_limit_min: float = 0.0  # stop (with a checkpoint) after this many minutes; 0: none
     lr_schedule: str = "constant"  # "constant" (the paper) or "cosine" (to lr/20 at `steps`)
     damage: float = 0.0  # fraction of input rasters damaged (augment.damage); target stays clean
+    # the network's arithmetic: "fp32", or "bf16" (autocast of the network's forward and
+    # backward, channels-last tensors: bf16 matrix tiles (AMX) on this project's CPU; the
+    # weights, the optimizer and the loss stay fp32). docs/benchmarks.md, training speed
+    precision: str = "bf16"
+    compile: bool = False  # torch.compile the network (a one-off compile of ~40 s here)
     model: ModelConfig = field(default_factory=ModelConfig)
 
     def to_dict(self) -> dict:
@@ -100,6 +105,54 @@ def collate(items: list[dict]) -> dict:
         "points": torch.from_numpy(np.stack([it["points"] for it in items]).astype(np.float32)),
         "letter": torch.from_numpy(np.stack([it["letter"] for it in items]).astype(np.int64)),
     }
+
+
+PRECISIONS = ("fp32", "bf16")
+
+
+def prepare_model(model, cfg: TrainConfig):
+    """The module the training step calls: ``model`` in channels-last memory for bf16, and
+    compiled with ``cfg.compile``.  Weights stay ``model``'s own (fp32)."""
+    if cfg.precision not in PRECISIONS:
+        raise GlyphvecError(f"precision {cfg.precision!r}: one of {', '.join(PRECISIONS)}")
+    if cfg.precision == "bf16":
+        model.to(memory_format=torch.channels_last)
+    return torch.compile(model) if cfg.compile else model
+
+
+def forward(net, image, letter, precision: str = "fp32", classify=None) -> dict:
+    """The network's outputs, in fp32 whatever ``precision`` ran it: with "bf16", under
+    ``torch.autocast`` (bf16 convolutions and matrix products, fp32 where autocast keeps
+    it), the input channels-last."""
+    if precision != "bf16":
+        return net(image, letter, classify=classify)
+    with torch.autocast(device_type=image.device.type, dtype=torch.bfloat16):
+        out = net(image.contiguous(memory_format=torch.channels_last), letter,
+                  classify=classify)
+    return {k: v.float() if torch.is_tensor(v) and v.is_floating_point() else v
+            for k, v in out.items()}
+
+
+def make_train_step(cfg: TrainConfig, net, opt, batches, grid, res: int, device,
+                    rank: int = 0, world: int = 1):
+    """One optimisation step (data, network, loss, optimizer) as training runs it; returns
+    a function of the step number giving the loss terms."""
+    def train_step(step: int) -> dict:
+        if cfg.lr_schedule == "cosine":
+            for g in opt.param_groups:
+                g["lr"] = lr_at(cfg, step)
+        b = batches.next()
+        if cfg.damage > 0:  # seeded by the step: a resumed run damages the same way
+            gen = torch.Generator().manual_seed(mix_seed(cfg.seed, step) * world + rank)
+            b["image"] = damage(b["image"], gen, cfg.damage)
+        b = {k: v.to(device) for k, v in b.items()}
+        out = forward(net, b["image"], b["letter"], cfg.precision)
+        loss, terms = compute_loss(out, b, cfg, step, grid, res)
+        opt.zero_grad(set_to_none=True)
+        loss.backward()
+        opt.step()
+        return terms
+    return train_step
 
 
 # -- the loss ----------------------------------------------------------------------------
@@ -213,22 +266,8 @@ def train(cfg: TrainConfig, resume: bool = False, progress: bool = True) -> dict
               f"{n_params(model)} parameters, device {device}, world {world}, "
               f"from step {step}", file=sys.stderr, flush=True)
     model.train()
-
-    def train_step(step: int) -> dict:
-        if cfg.lr_schedule == "cosine":
-            for g in opt.param_groups:
-                g["lr"] = lr_at(cfg, step)
-        b = batches.next()
-        if cfg.damage > 0:  # seeded by the step: a resumed run damages the same way
-            gen = torch.Generator().manual_seed(mix_seed(cfg.seed, step) * world + rank)
-            b["image"] = damage(b["image"], gen, cfg.damage)
-        b = {k: v.to(device) for k, v in b.items()}
-        out = model(b["image"], b["letter"])
-        loss, terms = compute_loss(out, b, cfg, step, grid, res)
-        opt.zero_grad(set_to_none=True)
-        loss.backward()
-        opt.step()
-        return terms
+    train_step = make_train_step(cfg, prepare_model(model, cfg), opt, batches, grid, res,
+                                 device, rank, world)
 
     def validation(step: int, best: dict) -> tuple[dict, str | None]:
         metrics = validate(model.module if world > 1 else model, val, cfg, grid, res, device,
