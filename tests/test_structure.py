@@ -308,3 +308,42 @@ def test_repair_fits_a_glyph_whose_curves_still_cross(monkeypatch):
     lo, hi = out.points[:, 0].min(0), out.points[:, 0].max(0)
     assert np.allclose(lo, [38 / 128, 13 / 128], atol=0.01)
     assert np.allclose(hi, [90 / 128, 115 / 128], atol=0.01)
+
+
+def test_interpolate_draws_between_refined_compatible_ends(predictor, tmp_path):
+    """Two fonts: the frames run between their refined curves (the ends on the fonts'
+    outlines, not the network's approximations) and every frame is clean."""
+    from glyphvec.apps.interpolate import write_interpolation
+    from glyphvec.apps.query import curves_of, load_query
+    from glyphvec.geometry.metrics import chamfer_px
+    thin, bold = tmp_path / "Thin-Regular.ttf", tmp_path / "Bold-Regular.ttf"
+    _ttf({"L": lambda p: _polygon(p, [(100, 0), (100, 700), (180, 700), (180, 80),
+                                      (500, 80), (500, 0)])}, {ord("L"): "L"},
+         widths={"L": 560}).save(str(thin))
+    _ttf({"L": lambda p: _polygon(p, [(100, 0), (100, 700), (380, 700), (380, 250),
+                                      (620, 250), (620, 0)])}, {ord("L"): "L"},
+         widths={"L": 700}).save(str(bold))
+    qa, qb = load_query(predictor, str(thin), "L"), load_query(predictor, str(bold), "L")
+
+    class NoIndex:
+        def search(self, ch, p, k):
+            return []
+    said = []
+    n, strip = write_interpolation(predictor, NoIndex(), qa, qb, 5, tmp_path / "out",
+                                   echo=said.append)
+    assert n == 5 and strip.exists() and not [s for s in said if "not clean" in s]
+    # the ends are the fonts' letters refined: closer than the network's curves
+    from glyphvec.apps.interpolate import frame_curves
+    frames, drawn = frame_curves(predictor, qa, qb, 5)
+    assert len(drawn) == 5 and all(problems(cs.outline()) == [] for cs in drawn)
+    for q, cs in ((qa, drawn[0]), (qb, drawn[-1])):
+        assert chamfer_px(q.outline, cs.outline()) < 0.2
+        assert chamfer_px(q.outline, curves_of(predictor, q).outline()) > \
+            chamfer_px(q.outline, cs.outline())
+
+
+def _polygon(pen, pts):
+    pen.moveTo(pts[0])
+    for p in pts[1:]:
+        pen.lineTo(p)
+    pen.closePath()

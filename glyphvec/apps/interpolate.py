@@ -15,27 +15,48 @@ def interpolate_points(a: np.ndarray, b: np.ndarray, steps: int) -> list[np.ndar
     return [(1 - t) * a + t * b for t in ts]
 
 
+def frame_curves(pred, qa, qb, steps: int) -> tuple[list[np.ndarray], list]:
+    """The straight path from ``qa``'s curves to ``qb``'s: the network's points at each
+    step (what the index is searched along) and the curves drawn there.  Two fonts' frames
+    run between their refined, compatible curves (clean ends, each curve on the part of
+    the letter it stands for in both: :func:`glyphvec.apps.refine.refine_compatible`);
+    otherwise between the network's; curves that double back are straightened."""
+    from glyphvec.apps.query import curves_of
+    from glyphvec.geometry.curves import CurveSet
+    from glyphvec.geometry.fitting import straighten_folds
+    ca, cb = curves_of(pred, qa), curves_of(pred, qb)
+    frames = interpolate_points(ca.points, cb.points, steps)
+    drawn, td = frames, pred.topologies[qa.char]
+    if qa.outline is not None and qb.outline is not None and qa.char == qb.char:
+        from glyphvec.apps.refine import refine_compatible
+        from glyphvec.geometry.fitting import IncompatibleError
+        try:
+            (ra,), (rb,) = refine_compatible([[ca], [cb]], [[qa.outline], [qb.outline]])
+            drawn, td = interpolate_points(ra.points, rb.points, steps), ra.topology
+        except IncompatibleError:
+            pass  # a letter drawn in pieces in one font: the network's curves
+    return frames, [straighten_folds(CurveSet(p, td)) for p in drawn]
+
+
 def write_interpolation(pred, lib, qa, qb, steps: int, out: Path, force: bool = False,
                         echo=print) -> tuple[int, Path]:
     """``steps`` frames of the straight path from query ``qa``'s curves to ``qb``'s (one
     topology): ``OUT/frame_NN.svg`` and ``OUT/strip.png``, with the nearest glyph of the index
     ``lib`` per step (``echo``-ed, and drawn under the strip).  Returns (frames, strip)."""
-    from glyphvec.apps.query import curves_of
-    from glyphvec.geometry.curves import CurveSet
-    from glyphvec.geometry.fitting import straighten_folds
     from glyphvec.inputs.canvas import sample_glyph
     from glyphvec.output.export import glyph_svg, write_svg
     from glyphvec.output.preview import filled_strip
-    ta = pred.topologies[qa.char]
-    pa, pb = curves_of(pred, qa).points, curves_of(pred, qb).points
-    frames = interpolate_points(pa, pb, steps)
+    frames, drawn = frame_curves(pred, qa, qb, steps)
     names = [out / f"frame_{i:02d}.svg" for i in range(len(frames))] + [out / "strip.png"]
     if not force and any(p.exists() for p in names):
         raise GlyphvecError("holds frames already (use --force to overwrite)", out)
+    from glyphvec.geometry.structure import problems
     outlines, rasters, labels = [], [], []
     for i, p in enumerate(frames):
-        cs = straighten_folds(CurveSet(p, ta))  # a blend of two clean sets, unfolded
-        o = cs.outline()
+        o = drawn[i].outline()
+        bad = problems(o)
+        if bad:
+            echo(f"glyphvec: warning: {names[i]}: outline is not clean ({'; '.join(bad)})")
         write_svg(names[i], glyph_svg(o.transformed(_canvas_px()), image_size=(512, 512)))
         outlines.append(o)
         ch = qa.char if i < len(frames) / 2 else qb.char
@@ -54,7 +75,6 @@ def write_interpolation(pred, lib, qa, qb, steps: int, out: Path, force: bool = 
         else:
             rasters.append(None)
             labels.append("")
-    filled_strip(outlines, names[-1], labels=labels, rasters=rasters)
     filled_strip(outlines, names[-1], labels=labels, rasters=rasters)
     return len(frames), names[-1]
 
