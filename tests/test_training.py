@@ -312,3 +312,46 @@ def test_bf16_training_resumes_exactly(tiny_data, tmp_path):
     wa, wb = load_file(a / "model.safetensors"), load_file(b / "model.safetensors")
     for k in wa:
         assert np.array_equal(wa[k].numpy(), wb[k].numpy()), k
+
+
+def test_distill_targets_and_training_with_them(tiny_data, tiny_model, tmp_path):
+    """glyphvec dataset distill: refined curves of the training glyphs beside the dataset
+    (on their outlines, the template's topology), made once per name and model; train
+    --distill adds the point loss to them."""
+    import shutil
+    import torch
+    from glyphvec.geometry.metrics import chamfer_to_samples_px
+    from glyphvec.geometry.curves import CurveSet
+    from glyphvec.model.dataset import GlyphData
+    data = tmp_path / "ds"
+    shutil.copytree(tiny_data, data)
+    r = run("-q", "dataset", "distill", data, "--name", "t1")
+    assert r.exit_code == 0, r.output
+    meta = json.loads((data / "distill" / "t1" / "meta.json").read_text())
+    assert meta["rows_kept"] > 0 and meta["model_sha256"]
+    d = GlyphData(data, "train", distill="t1")
+    from glyphvec.apps.predict import Predictor
+    topo = Predictor().topologies
+    checked = 0
+    for i in range(len(d)):
+        row = d.get(i)
+        if not row["target_valid"]:
+            continue
+        ch = d.alphabet[int(row["letter"])]
+        n = topo[ch].n_curves
+        cs = CurveSet(row["target"][:n].astype(np.float64), topo[ch])
+        err = chamfer_to_samples_px(torch.tensor(row["points"].astype(np.float32)),
+                                    cs.segments)
+        assert err < 0.5, (ch, err)
+        checked += 1
+    assert checked == meta["rows_kept"]
+    # the same name and model again: nothing to do; another model: an error
+    assert run("-q", "dataset", "distill", data, "--name", "t1").exit_code == 0
+    r = run("-q", "dataset", "distill", data, "--name", "t1", "--model", tiny_model)
+    assert r.exit_code == 1 and "another model" in r.output
+    out = tmp_path / "run"
+    r = _train(data, out, 2, "--distill", "t1", "--distill-weight", "10")
+    assert r.exit_code == 0, r.output
+    rows = (out / "log.csv").read_text().splitlines()
+    assert rows[0].endswith(",distill") and rows[1].split(",")[-1] not in ("", "0.0")
+    assert _train(data, tmp_path / "bad", 2, "--distill", "nope").exit_code == 1

@@ -1,4 +1,5 @@
-"""Commands on data: ``rasterize``, ``templates`` (fit, simple, show), ``dataset`` (fetch, build)."""
+"""Commands on data: ``rasterize``, ``templates`` (fit, simple, show), ``dataset`` (fetch, build,
+distill)."""
 from __future__ import annotations
 
 import json
@@ -156,3 +157,23 @@ def dataset_build(sources, out, letters, res, field_res, jobs, limit):
     s = build(sources, out, parse_letters(letters), res, field_res, jobs, limit,
               progress=not Ctx.quiet)
     log(json.dumps(s, indent=1))
+
+
+@dataset.command("distill")
+@click.argument("data", type=click.Path(path_type=Path))
+@click.option("--name", required=True, help="The distill set's name (DATA/distill/NAME/).")
+@click.option("--model", "model", default=None, type=click.Path(path_type=Path),
+              help="The model whose refined curves are the targets (default: the shipped one).")
+@click.option("--limit", default=None, type=int, help="Only the first N training rows.")
+@handle_errors
+def dataset_distill(data, name, model, limit):
+    """Self-distillation targets: the training glyphs' curves refined (clean refinement)
+    from MODEL's prediction, for `glyphvec train --distill NAME`."""
+    from tqdm import tqdm
+    from glyphvec.apps.distill import distill_dataset
+    from glyphvec.apps.predict import Predictor
+    pred = Predictor(model)
+    with tqdm(total=limit, unit="glyph", file=sys.stderr, desc="distill",
+              disable=Ctx.quiet) as bar:
+        meta = distill_dataset(pred, data, name, limit, progress=bar.update)
+    log(json.dumps(meta, indent=1))

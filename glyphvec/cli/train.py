@@ -62,6 +62,10 @@ def _given_on_command_line(given: dict, renames: dict) -> dict:
 @click.option("--precision", type=click.Choice(["fp32", "bf16"]), default=None,
               help="The network's arithmetic: bf16 autocast (AMX on this CPU; fp32 weights, "
                    "optimizer and loss) or fp32. Default: TrainConfig's (docs/benchmarks.md).")
+@click.option("--distill", default="", help="Also a point loss to the dataset's distill set "
+              "NAME (glyphvec dataset distill).")
+@click.option("--distill-weight", default=1.0, show_default=True,
+              help="Weight of the point loss (squared canvas units).")
 @click.option("--compile", "compile_", is_flag=True,
               help="torch.compile the network (a one-off compile, ~40 s here).")
 @click.option("--time-limit", default=0.0, help="Stop with a checkpoint after N minutes.")
@@ -70,7 +74,7 @@ def _given_on_command_line(given: dict, renames: dict) -> dict:
 def train(data, out, steps, batch, lr, loss, no_surface, no_alignment, templates, ckpt_every,
           val_every, val_samples, width, seed, device, threads, coords, pool, template_hold,
           template_decay, time_limit, resume, align_region, lr_schedule, no_classifier,
-          damage, precision, compile_):
+          damage, precision, compile_, distill, distill_weight):
     """Train the predictor (also under torchrun --nproc_per_node=N)."""
     from glyphvec.model.checkpoint import resumed_settings
     from glyphvec.model.network import ModelConfig
@@ -85,7 +89,8 @@ def train(data, out, steps, batch, lr, loss, no_surface, no_alignment, templates
                   val_samples=val_samples, seed=seed, device=device, threads=threads,
                   time_limit_min=time_limit, template_hold=template_hold,
                   template_decay=template_decay, align_region=align_region,
-                  lr_schedule=lr_schedule, damage=damage, compile=compile_)
+                  lr_schedule=lr_schedule, damage=damage, compile=compile_, distill=distill,
+                  distill_weight=distill_weight)
     if precision:
         fields["precision"] = precision
     cfg = TrainConfig(data=str(data), out=str(out), model=mc, **fields)

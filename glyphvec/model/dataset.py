@@ -285,7 +285,9 @@ def finalize(out: Path, refs: list[dict], n_shards: int) -> dict:
 class GlyphData:
     """Memory-mapped view of a built dataset (all shards concatenated)."""
 
-    def __init__(self, path: Path, split: str = "train"):
+    def __init__(self, path: Path, split: str = "train", distill: str | None = None):
+        """``distill``: also each row's self-distillation target (``DATA/distill/NAME/``,
+        :mod:`glyphvec.apps.distill`): ``target`` (C, 2, 2) and ``target_valid``."""
         self.path = Path(path)
         idx_file = self.path / "index.json"
         if not idx_file.exists():
@@ -306,6 +308,14 @@ class GlyphData:
             self.shards.append({n: np.load(d / f"{n}.npy", mmap_mode="r") for n in
                                 ("raster", "field", "points", "letter", "face", "transform")})
         self.alphabet = self.meta["alphabet"]
+        self.distill = None
+        if distill:
+            d = self.path / "distill" / distill
+            if not (d / "meta.json").exists():
+                raise GlyphvecError(f"{self.path}: no distill set {distill!r} (make it with "
+                                    f"glyphvec dataset distill)")
+            self.distill = (np.load(d / "points.npy", mmap_mode="r"),
+                            np.load(d / "valid.npy", mmap_mode="r"))
 
     def __len__(self) -> int:
         return len(self.rows)
@@ -315,4 +325,8 @@ class GlyphData:
         k = int(np.searchsorted(self.offsets, g, side="right") - 1)
         r = g - int(self.offsets[k])
         sh = self.shards[k]
-        return {n: np.asarray(sh[n][r]) for n in sh}
+        out = {n: np.asarray(sh[n][r]) for n in sh}
+        if self.distill is not None:
+            out["target"] = np.asarray(self.distill[0][g])
+            out["target_valid"] = bool(self.distill[1][g])
+        return out

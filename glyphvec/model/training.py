@@ -63,6 +63,8 @@ class TrainConfig:
     # backward, channels-last tensors: bf16 matrix tiles (AMX) on this project's CPU; the
     # weights, the optimizer and the loss stay fp32). docs/benchmarks.md, training speed
     precision: str = "bf16"
+    distill: str = ""  # a self-distillation set of the dataset (glyphvec dataset distill)
+    distill_weight: float = 1.0  # weight of the point loss to its targets (canvas units²)
     compile: bool = False  # torch.compile the network (a one-off compile of ~40 s here)
     model: ModelConfig = field(default_factory=ModelConfig)
 
@@ -99,12 +101,16 @@ class Batches(Sampler):
 
 
 def collate(items: list[dict]) -> dict:
-    return {
+    out = {
         "image": torch.from_numpy(np.stack([it["raster"] for it in items])[:, None]).float() / 255,
         "field": torch.from_numpy(np.stack([it["field"] for it in items]).astype(np.float32)),
         "points": torch.from_numpy(np.stack([it["points"] for it in items]).astype(np.float32)),
         "letter": torch.from_numpy(np.stack([it["letter"] for it in items]).astype(np.int64)),
     }
+    if "target" in items[0]:
+        out["target"] = torch.from_numpy(np.stack([it["target"] for it in items]))
+        out["target_valid"] = torch.tensor([it["target_valid"] for it in items])
+    return out
 
 
 PRECISIONS = ("fp32", "bf16")
@@ -178,6 +184,12 @@ def compute_loss(out: dict, batch: dict, cfg: TrainConfig, step: int, grid: torc
             a = losses.alignment_loss(d_pred, d_true, res, cfg.align_region).mean()
             terms["alignment"] = a.item()
             total = total + cfg.align_weight * a
+    if cfg.distill and "target" in batch:  # self-distillation: points to refined targets
+        m = out["mask"] & batch["target_valid"][:, None]
+        d2 = ((out["points"] - batch["target"]) ** 2).sum((-1, -2))
+        p = (d2 * m).sum() / m.sum().clamp(min=1)
+        terms["distill"] = p.item()
+        total = total + cfg.distill_weight * p
     w = losses.template_weight(step, cfg.template_alpha, cfg.template_hold, cfg.template_decay)
     t = losses.template_loss(out["points"], out["template"], out["mask"]).mean()
     terms["template"] = t.item()
@@ -237,7 +249,7 @@ def train(cfg: TrainConfig, resume: bool = False, progress: bool = True) -> dict
         set_threads(cfg.threads)
     torch.manual_seed(cfg.seed)
     run = Path(cfg.out)
-    data = GlyphData(Path(cfg.data), "train")
+    data = GlyphData(Path(cfg.data), "train", cfg.distill or None)
     val = GlyphData(Path(cfg.data), "val")
     if len(data) == 0:
         raise GlyphvecError("no training glyphs", cfg.data)
