@@ -393,12 +393,11 @@ def refine_compatible(curves: list[list[CurveSet]], outlines: list[list], steps:
             e.letter = j
             raise
     done = [fit(j, max_error) for j in range(n_l)]
-    out = [[None] * n_l for _ in range(n_m)]
-    bad = set()
+    out, bad = [], set()
     for m in range(n_m):
         got, unclean = _polish_clean([done[j][m][0] for j in range(n_l)],
                                      [done[j][m][1] for j in range(n_l)], outlines[m], steps)
-        out[m] = got
+        out.append(got)
         bad |= set(unclean)
     for j in sorted(bad):
         for px in LAST_RESORT_PX:
