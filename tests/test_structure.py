@@ -347,3 +347,19 @@ def _polygon(pen, pts):
     for p in pts[1:]:
         pen.lineTo(p)
     pen.closePath()
+
+
+def test_a_folded_frame_is_fitted_to_the_region_it_fills():
+    """A blend frame whose curve folds into a small curl (its corner pulled back across
+    the stem) comes out clean: fitted to what it fills, the curl's sliver dropped."""
+    from glyphvec.apps.interpolate import _unfolded
+    from glyphvec.geometry.curves import CurveSet, Topology
+    on = np.array([[0.3, 0.1], [0.3, 0.9], [0.285, 0.885], [0.7, 0.1]])
+    pts = np.stack([on, 0.5 * (on + np.roll(on, -1, 0))], 1)
+    curled = CurveSet(pts, Topology((4,)), character="D")
+    assert problems(curled.outline())
+    out = _unfolded(curled)
+    assert problems(out.outline()) == [] and out.topology == curled.topology
+    box = np.array([[0.3, 0.1], [0.3, 0.9], [0.7, 0.9], [0.7, 0.1]])
+    clean = CurveSet(np.stack([box, 0.5 * (box + np.roll(box, -1, 0))], 1), Topology((4,)))
+    assert _unfolded(clean) is clean  # a clean frame is left alone

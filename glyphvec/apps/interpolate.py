@@ -20,7 +20,8 @@ def frame_curves(pred, qa, qb, steps: int) -> tuple[list[np.ndarray], list]:
     step (what the index is searched along) and the curves drawn there.  Two fonts' frames
     run between their refined, compatible curves (clean ends, each curve on the part of
     the letter it stands for in both: :func:`glyphvec.apps.refine.refine_compatible`);
-    otherwise between the network's; curves that double back are straightened."""
+    otherwise between the network's; curves that double back are straightened, and a frame
+    that still folds is fitted to the region it fills (:func:`_unfolded`)."""
     from glyphvec.apps.query import curves_of
     from glyphvec.geometry.curves import CurveSet
     from glyphvec.geometry.fitting import straighten_folds
@@ -35,7 +36,33 @@ def frame_curves(pred, qa, qb, steps: int) -> tuple[list[np.ndarray], list]:
             drawn, td = interpolate_points(ra.points, rb.points, steps), ra.topology
         except IncompatibleError:
             pass  # a letter drawn in pieces in one font: the network's curves
-    return frames, [straighten_folds(CurveSet(p, td)) for p in drawn]
+    return frames, [_unfolded(straighten_folds(CurveSet(p, td))) for p in drawn]
+
+
+#: pieces of a frame's filled region smaller than this (px² at 128²) are slivers of a fold
+SLIVER_PX2 = 8.0
+
+
+def _unfolded(cs):
+    """A frame whose curves fold or cross (two fonts' blend can fold a curve where their
+    pieces lie far apart): fitted by correspondence, without the polish, to the region it
+    fills (overlaps removed, slivers dropped); kept as it is where that is not clean
+    either."""
+    from glyphvec.apps.refine import refine_clean
+    from glyphvec.constants import RES
+    from glyphvec.geometry.outline import Outline
+    from glyphvec.geometry.structure import problems
+    from glyphvec.inputs.fonts import remove_overlaps_to_quads
+    o = cs.outline()
+    if not problems(o):
+        return cs
+    filled = remove_overlaps_to_quads(o.draw, 1.0)
+    areas = filled.signed_areas()
+    filled = Outline([c for c, a in zip(filled.contours, areas) if abs(a) * RES ** 2 >= SLIVER_PX2])
+    if not filled.contours:
+        return cs
+    cand = refine_clean([cs], [filled], 0)[0]
+    return cand if not problems(cand.outline()) else cs
 
 
 def write_interpolation(pred, lib, qa, qb, steps: int, out: Path, force: bool = False,

@@ -79,8 +79,9 @@ def parse_location(text: str | None) -> dict[str, float]:
     return loc
 
 
-def _remove_overlaps_to_quads(draw, upm: float) -> Outline:
-    """Run a drawing callable through pathops (overlap removal) and cu2qu."""
+def remove_overlaps_to_quads(draw, upm: float) -> Outline:
+    """Run a drawing callable through pathops (overlap removal, non-zero winding: what a
+    renderer fills) and cu2qu (within 1/1000 of ``upm``)."""
     import pathops
     from fontTools.pens.cu2quPen import Cu2QuPen
 
@@ -339,7 +340,7 @@ class FontSource:
             g.draw(rec)
         except MissingComponentError as e:
             raise GlyphError(f"composite refers to missing component {e}", self.path) from None
-        outline = _remove_overlaps_to_quads(rec.replay, upm)
+        outline = remove_overlaps_to_quads(rec.replay, upm)
         return name, float(getattr(g, "width", 0) or 0), outline
 
     def _draw_freetype(self, gid: int, upm: float):
@@ -348,7 +349,7 @@ class FontSource:
             self._ft = _FreeTypeFace(self.path, self.font_number)
         rec = RecordingPen()
         adv = self._ft.draw(gid, rec)
-        return self._ft.glyph_name(gid), adv, _remove_overlaps_to_quads(rec.replay, upm)
+        return self._ft.glyph_name(gid), adv, remove_overlaps_to_quads(rec.replay, upm)
 
 
 def _dec(v) -> str:
