@@ -11,11 +11,12 @@ default master; each other font is the far end of an axis of its own:
   scaled), with the first font's vertical metrics; start points and directions as the
   template's (outer contours counter-clockwise in the UFOs, clockwise in the TTF);
 - straight curves are written as quadratics with their control point on the chord (never
-  as lines), so that every master has the same points;
+  as lines: ``export.drawing(compatible=True)``), so that every master has the same points;
 - ``--max-error PX`` splits a curve in every master where any master needs it.
 
 Written: ``OUT/<name>.designspace``, ``OUT/<name>-masters/<stem>.ufo`` (one per font) and
-``OUT/<name>-VF.ttf`` (fontTools' varLib from TrueType masters built in memory).  Everything
+``OUT/<name>-VF.ttf`` (fontTools' varLib from TrueType masters built in memory by
+``output.fontfile.build_font``; the UFOs by ``output.export.build_ufo``).  Everything
 is built before anything is written, and every file is written under a temporary name.
 """
 from __future__ import annotations
@@ -39,22 +40,6 @@ def axis_tag(i: int) -> str:
     return f"B{i:03d}"
 
 
-class _CurvesOnly:
-    """Draws an outline with every segment a quadratic (``qCurveTo``), straight ones too:
-    compatible masters need the same points, and a straight piece in one master may be
-    curved in another."""
-
-    def __init__(self, outline: Outline):
-        self.outline = outline
-
-    def draw(self, pen) -> None:
-        for c in self.outline.contours:
-            pen.moveTo(tuple(c[0, 0]))
-            for _, p1, p2 in c:
-                pen.qCurveTo(tuple(p1), tuple(p2))
-            pen.closePath()
-
-
 def _oriented(outline: Outline, reverse: list[bool]) -> Outline:
     """The outline with the contours flagged in ``reverse`` reversed (start point kept)."""
     from glyphvec.output.export import reverse_contour
@@ -72,94 +57,6 @@ def _name(paths: list[Path], infos) -> str:
     raw = "-".join(re.sub(r"[^A-Za-z0-9]", "", (i.family or p.stem))[:16] or "Font"
                    for p, i in zip(paths, infos))
     return raw[:60] + "-Blend"
-
-
-def _ufo(glyphs, info, upm: int, metrics):
-    """A ufoLib2 Font of (char, outline in units, advance), curves only, integer grid."""
-    import ufoLib2
-    from fontTools.pens.roundingPen import RoundingPen
-    from glyphvec.output.export import _glyph_name
-    font = ufoLib2.Font()
-    fi = font.info
-    fi.familyName = info.family or "Untitled"
-    fi.styleName = info.style or "Regular"
-    fi.unitsPerEm = upm
-    fi.ascender, fi.descender = int(round(metrics.ascender)), int(round(metrics.descender))
-    if metrics.x_height:
-        fi.xHeight = int(round(metrics.x_height))
-    if metrics.cap_height:
-        fi.capHeight = int(round(metrics.cap_height))
-    used: set = {".notdef"}
-    notdef = font.newGlyph(".notdef")
-    notdef.width = upm // 2
-    order = [".notdef"]
-    for char, outline, advance in glyphs:
-        name = _glyph_name(char, used)
-        g = font.newGlyph(name)
-        g.unicodes = [ord(char)]
-        g.width = int(round(advance))
-        _CurvesOnly(outline).draw(RoundingPen(g.getPen()))
-        order.append(name)
-    font.glyphOrder = order
-    font.lib["public.glyphOrder"] = order
-    return font
-
-
-def _ttf(glyphs, info, upm: int, metrics):
-    """A TrueType master (fontTools FontBuilder) of the same glyphs: clockwise outer
-    contours, every point as in the UFO."""
-    from fontTools.fontBuilder import FontBuilder
-    from fontTools.pens.reverseContourPen import ReverseContourPen
-    from fontTools.pens.roundingPen import RoundingPen
-    from fontTools.pens.ttGlyphPen import TTGlyphPen
-    from fontTools.ttLib import TTFont
-    from glyphvec.output.export import _glyph_name
-    from glyphvec.output.fontfile import _notdef, _ps_name
-    fb = FontBuilder(upm, isTTF=True)
-    used = {".notdef"}
-    names, cmap, glyf, hmtx = [".notdef"], {}, {}, {}
-    pen = TTGlyphPen(None)
-    _notdef(pen, upm, upm // 2)
-    glyf[".notdef"] = pen.glyph()
-    hmtx[".notdef"] = (upm // 2, upm // 20)
-    for char, outline, advance in glyphs:
-        name = _glyph_name(char, used)
-        names.append(name)
-        cmap[ord(char)] = name
-        pen = TTGlyphPen(None)
-        _CurvesOnly(outline).draw(RoundingPen(ReverseContourPen(pen)))
-        g = pen.glyph()
-        glyf[name] = g
-        hmtx[name] = (int(round(advance)), 0)
-    fb.setupGlyphOrder(names)
-    fb.setupCharacterMap(cmap)
-    fb.setupGlyf(glyf)
-    for name in names:  # left side bearings from the compiled glyphs' bounds
-        g = fb.font["glyf"][name]
-        g.recalcBounds(fb.font["glyf"])
-        hmtx[name] = (hmtx[name][0], int(getattr(g, "xMin", 0)))
-    fb.setupHorizontalMetrics(hmtx)
-    asc, desc = int(round(metrics.ascender)), int(round(metrics.descender))
-    fb.setupHorizontalHeader(ascent=asc, descent=desc)
-    fam, sty = info.family or "Untitled", info.style or "Regular"
-    fb.setupNameTable({"familyName": fam, "styleName": sty, "psName": _ps_name(info),
-                       "uniqueFontIdentifier": f"glyphvec blend: {fam} {sty}",
-                       "fullName": f"{fam} {sty}", "version": "Version 1.000"})
-    os2 = dict(sTypoAscender=asc, sTypoDescender=desc, sTypoLineGap=0,
-               usWinAscent=max(asc, 0), usWinDescent=max(-desc, 0))
-    if metrics.x_height:
-        os2["sxHeight"] = int(round(metrics.x_height))
-    if metrics.cap_height:
-        os2["sCapHeight"] = int(round(metrics.cap_height))
-    fb.setupOS2(**os2)
-    fb.setupPost()
-    from fontTools.misc.timeTools import timestampNow
-    now = timestampNow()  # SOURCE_DATE_EPOCH when set
-    fb.updateHead(created=now, modified=now)
-    buf = io.BytesIO()
-    fb.save(buf)
-    buf.seek(0)
-    return TTFont(buf)
 
 
 #: a joint is smooth where, in every master, its handles turn by less than this (sine)
@@ -263,8 +160,10 @@ def blend_fonts(pred, paths: list[Path], out: Path, letters: str | None, max_err
     from fontTools.designspaceLib import (AxisDescriptor, DesignSpaceDocument,
                                           InstanceDescriptor, SourceDescriptor)
     from fontTools import varLib
+    from fontTools.ttLib import TTFont
     from glyphvec.files import atomic_path, atomic_write_bytes
-    from glyphvec.output.export import safe_stem, write_ufo
+    from glyphvec.output.export import build_ufo, safe_stem, write_ufo
+    from glyphvec.output.fontfile import build_font
     masters = blend_masters(pred, paths, letters, max_error, refine_steps)
     infos = [info for info, _ in masters]
     name = safe_stem(name or _name(paths, infos))
@@ -281,8 +180,7 @@ def blend_fonts(pred, paths: list[Path], out: Path, letters: str | None, max_err
     for p in [ds_path, vf_path, *ufo_paths]:
         if not force and p.exists():
             raise GlyphvecError(f"output {p} exists (use --force to overwrite)", paths[0])
-    upm = int(infos[0].units_per_em)
-    metrics = replace(infos[0])  # the first font's vertical metrics for every master
+    first = infos[0]  # every master in its units, with its vertical metrics
     doc = DesignSpaceDocument()
     for i, info in enumerate(infos[1:], 1):
         ax = AxisDescriptor()
@@ -291,8 +189,12 @@ def blend_fonts(pred, paths: list[Path], out: Path, letters: str | None, max_err
         doc.addAxis(ax)
     ufos, ttfs = [], []
     for i, ((info, glyphs), up) in enumerate(zip(masters, ufo_paths)):
-        ufos.append(_ufo(glyphs, info, upm, metrics))
-        ttfs.append(_ttf(glyphs, info, upm, metrics))
+        info = replace(info, units_per_em=first.units_per_em, ascender=first.ascender,
+                       descender=first.descender, x_height=first.x_height,
+                       cap_height=first.cap_height)
+        glyphs = [(ch, o.rounded(), a) for ch, o, a in glyphs]  # the integer grid
+        ufos.append(build_ufo(glyphs, info, compatible=True))
+        ttfs.append(TTFont(io.BytesIO(build_font(glyphs, info, "ttf", compatible=True))))
         src = SourceDescriptor()
         src.path = str(up)
         src.filename = str(up.relative_to(out))

@@ -107,8 +107,30 @@ def _glyph_name(char: str, used: set) -> str:
     return name
 
 
-def build_ufo(glyphs: list[tuple[str, Outline, float]], info: FontInfo, style_suffix: str = ""):
-    """A ufoLib2 Font from (character, outline in font units, advance) triples."""
+def draw_quadratics(outline: Outline, pen) -> None:
+    """Draw ``outline`` with every segment a quadratic (``qCurveTo``), straight ones too,
+    its contours as they run: interpolation-compatible masters need the same points in
+    every master, and a piece straight in one may be curved in another."""
+    for c in outline.contours:
+        pen.moveTo(tuple(c[0, 0]))
+        for _, p1, p2 in c:
+            pen.qCurveTo(tuple(p1), tuple(p2))
+        pen.closePath()
+
+
+def drawing(outline: Outline, compatible: bool = False):
+    """How an outline is written: outer contours counter-clockwise and counters clockwise
+    (y up), straight segments as lines; ``compatible``: as given, every segment a
+    quadratic (:func:`draw_quadratics`)."""
+    if compatible:
+        return lambda pen: draw_quadratics(outline, pen)
+    return orient(outline, y_up=True).draw
+
+
+def build_ufo(glyphs: list[tuple[str, Outline, float]], info: FontInfo, style_suffix: str = "",
+              compatible: bool = False):
+    """A ufoLib2 Font from (character, outline in font units, advance) triples
+    (``compatible``: see :func:`drawing`)."""
     import ufoLib2
     font = ufoLib2.Font()
     fi = font.info
@@ -131,7 +153,7 @@ def build_ufo(glyphs: list[tuple[str, Outline, float]], info: FontInfo, style_su
         g.unicodes = [ord(char)]
         g.width = int(round(advance)) if advance else int(info.units_per_em * 0.6)
         # outer contours CCW, counters CW; coordinates rounded to 1/100 unit
-        orient(outline, y_up=True).draw(RoundingPen(g.getPen(), roundFunc=_r))
+        drawing(outline, compatible)(RoundingPen(g.getPen(), roundFunc=_r))
         order.append(name)
     font.glyphOrder = order
     font.lib["public.glyphOrder"] = order

@@ -11,7 +11,7 @@ from __future__ import annotations
 import io
 import re
 
-from glyphvec.output.export import _glyph_name, orient
+from glyphvec.output.export import _glyph_name, drawing
 from glyphvec.inputs.fonts import FontInfo
 from glyphvec.geometry.outline import Outline
 
@@ -37,8 +37,9 @@ def _notdef(pen, upm: int, advance: int):
 
 
 def build_font(glyphs: list[tuple[str, Outline, float]], info: FontInfo, fmt: str = "ttf",
-               version: str = "1.000") -> bytes:
-    """The font's bytes from (character, outline in font units, advance) triples."""
+               version: str = "1.000", compatible: bool = False) -> bytes:
+    """The font's bytes from (character, outline in font units, advance) triples
+    (``compatible``: see :func:`glyphvec.output.export.drawing`)."""
     from fontTools.fontBuilder import FontBuilder
     from fontTools.misc.timeTools import timestampNow
     from fontTools.pens.boundsPen import ControlBoundsPen
@@ -56,7 +57,7 @@ def build_font(glyphs: list[tuple[str, Outline, float]], info: FontInfo, fmt: st
         names.append(name)
         cmap[ord(char)] = name
         advances[name] = int(round(advance)) if advance else int(upm * 0.6)
-        drawn[name] = orient(outline, y_up=True)
+        drawn[name] = drawing(outline, compatible)
     fb.setupGlyphOrder(names)
     fb.setupCharacterMap(cmap)
     if ttf:
@@ -67,7 +68,7 @@ def build_font(glyphs: list[tuple[str, Outline, float]], info: FontInfo, fmt: st
             if name == ".notdef":
                 _notdef(pen, upm, advances[name])
             else:  # TrueType winds outer contours clockwise: reverse the PostScript order
-                drawn[name].draw(RoundingPen(ReverseContourPen(pen)))
+                drawn[name](RoundingPen(ReverseContourPen(pen)))
             out[name] = pen.glyph()
         fb.setupGlyf(out)
     else:
@@ -78,7 +79,7 @@ def build_font(glyphs: list[tuple[str, Outline, float]], info: FontInfo, fmt: st
             if name == ".notdef":
                 _notdef(ReverseContourPen(pen), upm, advances[name])
             else:
-                drawn[name].draw(RoundingPen(pen))
+                drawn[name](RoundingPen(pen))
             out[name] = pen.getCharString()
         ps = _ps_name(info)
         fb.setupCFF(ps, {"FullName": info.name or ps, "FamilyName": info.family or "Untitled",
@@ -88,7 +89,7 @@ def build_font(glyphs: list[tuple[str, Outline, float]], info: FontInfo, fmt: st
         lsb = 0
         if name in drawn:
             bp = ControlBoundsPen(None)
-            drawn[name].draw(RoundingPen(bp))
+            drawn[name](RoundingPen(bp))
             lsb = int(bp.bounds[0]) if bp.bounds else 0
         metrics[name] = (advances[name], lsb)
     fb.setupHorizontalMetrics(metrics)
