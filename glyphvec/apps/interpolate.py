@@ -48,7 +48,7 @@ def _unfolded(cs):
     pieces lie far apart): fitted by correspondence, without the polish, to the region it
     fills (overlaps removed, slivers dropped); kept as it is where that is not clean
     either."""
-    from glyphvec.apps.refine import refine_clean
+    from glyphvec.apps.refine import fit_unclean
     from glyphvec.constants import RES
     from glyphvec.geometry.outline import Outline
     from glyphvec.geometry.structure import problems
@@ -59,9 +59,7 @@ def _unfolded(cs):
     filled = remove_overlaps_to_quads(o.draw, 1.0)
     areas = filled.signed_areas()
     filled = Outline([c for c, a in zip(filled.contours, areas) if abs(a) * RES ** 2 >= SLIVER_PX2])
-    if not filled.contours:
-        return cs
-    cand = refine_clean([cs], [filled], 0)[0]
+    cand = fit_unclean([cs], [filled])[0]
     return cand if not problems(cand.outline()) else cs
 
 

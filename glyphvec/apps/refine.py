@@ -370,6 +370,21 @@ def refine_clean(curves: list[CurveSet], outlines, steps: int = POLISH_STEPS,
     return out
 
 
+def fit_unclean(curves: list[CurveSet], targets, max_curves: int = 96) -> list[CurveSet]:
+    """The curves, with each glyph that folds or crosses (:mod:`glyphvec.geometry.structure`)
+    and has a target fitted to it by correspondence without the polish (:func:`refine_clean`
+    with no steps): what ``--no-refine``, repair and interpolation write where the
+    network's or the blend's curves are not clean."""
+    from glyphvec.geometry.structure import problems
+    out = list(curves)
+    bad = [i for i, cs in enumerate(out)
+           if targets[i] is not None and targets[i].contours and problems(cs.outline())]
+    for i, cs in zip(bad, refine_clean([out[i] for i in bad], [targets[i] for i in bad], 0,
+                                       None, max_curves)):
+        out[i] = cs
+    return out
+
+
 def refine_compatible(curves: list[list[CurveSet]], outlines: list[list], steps: int | None = None,
                       max_error: float | None = None, max_curves: int = 96
                       ) -> list[list[CurveSet]]:
@@ -426,14 +441,6 @@ def refined(curves, targets, steps: int | None, max_error: float | None = None,
     steps = POLISH_STEPS if steps is None else steps
     if steps <= 0 and not max_error:
         from glyphvec.geometry.fitting import straighten_folds
-        from glyphvec.geometry.structure import problems
         out = [straighten_folds(cs) for cs in curves]
-        if network_only:
-            return out
-        bad = [i for i, cs in enumerate(out)
-               if targets[i] is not None and targets[i].contours and problems(cs.outline())]
-        for i, cs in zip(bad, refine_clean([out[i] for i in bad], [targets[i] for i in bad],
-                                           0, None, max_curves)):
-            out[i] = cs
-        return out
+        return out if network_only else fit_unclean(out, targets, max_curves)
     return refine_clean(curves, targets, steps, max_error, max_curves)

@@ -102,13 +102,12 @@ def repair_batch(pred, rasters, transforms, chars, fulls=None, steps: int = REPA
     curves = [straighten_folds(cs) for cs in curves]  # no curve doubling back
     # a glyph whose curves still fold or cross: fitted by correspondence to its target (the
     # image's contour with the gaps filled from the prior), as `vectorize --no-refine` does
-    from glyphvec.apps.refine import refine_clean
+    from glyphvec.apps.refine import fit_unclean
     from glyphvec.geometry.structure import problems
-    for k in todo:
-        if problems(curves[k].outline()):
-            t = target(k, curves[k])
-            if t.contours:
-                curves[k] = refine_clean([curves[k]], [t], 0)[0]
+    unclean = [k for k in todo if problems(curves[k].outline())]
+    for k, cs in zip(unclean, fit_unclean([curves[k] for k in unclean],
+                                          [target(k, curves[k]) for k in unclean])):
+        curves[k] = cs
     return curves
 
 
