@@ -166,12 +166,12 @@ def paper_level(ink: np.ndarray, lo: float, hi: float):
     return (coef[0] + coef[1] * gx / w + coef[2] * gy / h).astype(np.float32)
 
 
-def _has_plateau(flat: np.ndarray, hi: float) -> bool:
-    """Whether the ink (paper at 0) reaches ``PLATEAU_SHARE`` of ``hi`` over a
+def _has_plateau(ink: np.ndarray) -> bool:
+    """Whether the ink (paper 0, darkest ink 1) reaches ``PLATEAU_SHARE`` over a
     ``PLATEAU_SIZE``² square somewhere: a stroke wider than its blur, whose darkest level
     is the ink's own, not one dimmed by the blur."""
     from scipy import ndimage
-    core = ndimage.minimum_filter(flat, size=PLATEAU_SIZE) >= PLATEAU_SHARE * hi
+    core = ndimage.minimum_filter(ink, size=PLATEAU_SIZE) >= PLATEAU_SHARE
     return bool(core.any())
 
 
@@ -194,15 +194,17 @@ def normalise_ink(ink: np.ndarray, path=None) -> np.ndarray:
         raise ImageError(f"no ink found (the darkest ink is {100 * (hi - lo):.0f} % darker "
                          f"than the background; at least {100 * MIN_INK_CONTRAST:.0f} % "
                          f"is needed)", path)
+    border = np.concatenate([ink[0], ink[-1], ink[:, 0], ink[:, -1]])
+    if lo <= 0.02 and hi >= 0.98 and np.ptp(border) < UNEVEN_LIGHT:
+        return ink  # full contrast on even paper: no plane to fit (0.4 s on a 12 MP scan)
     paper = paper_level(ink, lo, hi)
-    even = np.ndim(paper) == 0
-    if even and lo <= 0.02 and hi >= 0.98:
+    if np.ndim(paper) == 0 and lo <= 0.02 and hi >= 0.98:
         return ink
     from glyphvec.geometry.trace import BLURRED_EDGE_PX, edge_width
     flat = ink - paper  # the darkest ink is the same level everywhere, the paper is not
     contrast = np.maximum(hi - paper, MIN_INK_CONTRAST)
     stretched = np.clip(flat / contrast, 0.0, 1.0).astype(np.float32)
-    if edge_width(stretched) < BLURRED_EDGE_PX or _has_plateau(stretched, 1.0):
+    if edge_width(stretched) < BLURRED_EDGE_PX or _has_plateau(stretched):
         return stretched
     return np.clip(flat / np.maximum(1.0 - paper, MIN_INK_CONTRAST), 0.0, 1.0
                    ).astype(np.float32)
