@@ -54,6 +54,8 @@ def distill_dataset(pred, data_path: Path, name: str, limit: int | None = None,
         by_face.setdefault(face, []).append(i)
     done = kept = 0
     for face, items in by_face.items():
+        if progress:
+            progress(len(items))
         ref = data.faces[face]
         try:
             src = FontSource(ref["file"], ref.get("face_index", 0), ref.get("location") or None)
@@ -80,8 +82,6 @@ def distill_dataset(pred, data_path: Path, name: str, limit: int | None = None,
             points[g, :cs.topology.n_curves] = cs.points
             valid[g] = True
             kept += 1
-        if progress:
-            progress(len(items))
     meta = {"format": FORMAT, "model": Path(pred.path).name if getattr(pred, "path", None)
             else "", "model_sha256": model_sha, "split": split, "rows_asked": int(len(rows)),
             "rows_done": done, "rows_kept": kept}

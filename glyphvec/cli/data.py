@@ -172,8 +172,10 @@ def dataset_distill(data, name, model, limit):
     from tqdm import tqdm
     from glyphvec.apps.distill import distill_dataset
     from glyphvec.apps.predict import Predictor
+    from glyphvec.model.dataset import GlyphData
+    rows = len(GlyphData(data, "train"))  # not a dataset: the one-line error, before a bar
     pred = Predictor(model)
-    with tqdm(total=limit, unit="glyph", file=sys.stderr, desc="distill",
+    with tqdm(total=min(limit or rows, rows), unit="glyph", file=sys.stderr, desc="distill",
               disable=Ctx.quiet) as bar:
         meta = distill_dataset(pred, data, name, limit, progress=bar.update)
     log(json.dumps(meta, indent=1))
