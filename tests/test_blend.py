@@ -121,6 +121,86 @@ def test_a_joint_split_gives_every_master_the_same_curves():
     assert max(chamfer_px(t, cs.outline()) for cs, t in zip((a, b), targets)) < 0.1
 
 
+def _box_and_disk():
+    from glyphvec.geometry.outline import QuadSegmentPen
+    from conftest import draw_circle_quads
+    box, disk = QuadSegmentPen(), QuadSegmentPen()
+    draw_box(box, 0.3, 0.2, 0.7, 0.8)
+    draw_circle_quads(disk, 0.5, 0.5, 0.3)
+    return box.outline(), disk.outline()
+
+
+def test_masters_place_their_points_on_the_same_parts_of_the_letter():
+    """Each master's network guess alone would turn a disk's four points by 45° against a
+    box's corners (the correspondence turned: interpolatable's wrong start point and an
+    underweight middle); placed near one guess for all, they stand for the same parts."""
+    from fontTools.varLib import interpolatable
+    from glyphvec.geometry.curves import CurveSet, Topology
+    from glyphvec.geometry.fitting import fit_compatible
+    from glyphvec.geometry.outline import Outline
+    from glyphvec.output.export import draw_quadratics
+    on = np.array([[0.3, 0.2], [0.3, 0.8], [0.7, 0.8], [0.7, 0.2]])
+    ang = np.radians([225, 135, 45, -45]) + np.radians(45)  # the same order, turned 45°
+    turned = np.c_[0.5 + 0.3 * np.cos(ang), 0.5 + 0.3 * np.sin(ang)]
+    guesses = [CurveSet(np.stack([p, p], 1), Topology((4,)), character="O")
+               for p in (on, turned)]
+    targets = _box_and_disk()
+    (a, _), (b, _) = fit_compatible(guesses, targets)
+    # the disk's points where the box has its corners: on the diagonals, not the axes
+    d = np.abs(b.points[:, 0] - 0.5)
+    assert np.all(np.abs(d[:, 0] - d[:, 1]) < 0.03), b.points[:, 0]
+
+    class G:
+        def __init__(self, o):
+            self.o, self.width = o, 0
+
+        def draw(self, pen):
+            draw_quadratics(self.o, pen)
+    sets = [{"O": G(Outline([c * 1000 for c in cs.outline().contours]))} for cs in (a, b)]
+    assert not interpolatable.test(sets, names=["box", "disk"])
+
+
+def test_instances_between_masters_are_checked():
+    from glyphvec.apps.blend import instances_clean
+    from glyphvec.geometry.outline import Outline
+    box, _ = _box_and_disk()
+    sq = Outline([c * 1000 for c in box.contours])
+    # the same box drawn from the opposite corner: compatible points, but the middle
+    # instance collapses through a point
+    far = Outline([np.roll(c, 2, axis=0) for c in sq.contours])
+    assert instances_clean([sq, Outline([c + 100 for c in sq.contours])])
+    assert not instances_clean([sq, far])
+
+
+def test_a_letter_whose_instances_fold_is_refitted_with_joint_splits(tmp_path, monkeypatch):
+    """A letter clean in every master but folding between them is fitted again with curves
+    split alike in all masters (here the check is made to fail for the first fit)."""
+    from conftest import draw_circle_quads
+    from glyphvec.apps import blend
+    from glyphvec.apps.predict import Predictor
+
+    def ring(r_out, r_in):
+        return lambda p: (draw_circle_quads(p, 350, 350, r_out),
+                          draw_circle_quads(p, 350, 350, r_in, ccw=False))
+    paths = []
+    for name, (ro, ri) in {"Thin": (330, 290), "Bold": (340, 200)}.items():
+        fb = _ttf({"O": ring(ro, ri)}, {ord("O"): "O"}, family="Ring", style=name,
+                  widths={"O": 700})
+        fb.save(str(tmp_path / f"{name}.ttf"))
+        paths.append(tmp_path / f"{name}.ttf")
+    pred = Predictor()
+    first = blend.blend_masters(pred, paths, "O")
+    n0 = sum(len(c) for c in first[0][1][0][1].contours)
+    real = blend.instances_clean
+    monkeypatch.setattr(blend, "instances_clean",
+                        lambda outs: sum(len(c) for c in outs[0].contours) > n0 and real(outs))
+    again = blend.blend_masters(pred, paths, "O")
+    a, b = (m[1][0][1] for m in again)
+    assert [len(c) for c in a.contours] == [len(c) for c in b.contours]
+    assert sum(len(c) for c in a.contours) > n0
+    assert real([a, b])
+
+
 def test_bad_masters_are_one_line_errors_and_nothing_is_written(masters, tmp_path):
     light, heavy = masters
     no_l = _ttf({"I": lambda p: draw_box(p, 250, 0, 350, 700)}, {ord("I"): "I"})

@@ -98,12 +98,34 @@ def smooth_joints(css: list) -> list:
     return out
 
 
+def instances_clean(outlines: list[Outline], stops=INSTANCE_STOPS) -> bool:
+    """Whether one letter's masters (compatible outlines in font units, the first the
+    default) give clean instances, exact and on the integer grid, at ``stops`` (percent)
+    of each axis from the first master to another: no curve doubling back, no contour
+    folding or crossing (:func:`glyphvec.geometry.structure.problems`), every contour wound as in
+    the first master."""
+    from glyphvec.geometry.structure import problems
+    base = outlines[0].rounded()
+    wind = np.sign(base.signed_areas())
+    for other in outlines[1:]:
+        other = other.rounded()
+        for stop in stops:
+            t = stop / 100.0
+            # as fontTools' instancer computes them, default + t · delta, and as a static
+            # instance stores them: rounded half up
+            exact = [a + t * (b - a) for a, b in zip(base.contours, other.contours)]
+            for o in (Outline(exact), Outline([np.floor(c + 0.5) for c in exact])):
+                if problems(o) or np.any(np.sign(o.signed_areas()) != wind):
+                    return False
+    return True
+
+
 def blend_masters(pred, paths: list[Path], letters: str | None, max_error: float | None = None,
                   refine_steps: int | None = None):
     """The masters: per font, its info and [(char, outline in the first font's units,
     advance)], every letter compatible across fonts; ``letters`` None: those every font
     has.  Errors name the font and letter."""
-    from glyphvec.apps.refine import refine_compatible
+    from glyphvec.apps.refine import LAST_RESORT_PX, refine_compatible
     from glyphvec.geometry.fitting import IncompatibleError
     from glyphvec.inputs.canvas import sample_letters
     from glyphvec.inputs.fonts import FontSource
@@ -134,15 +156,36 @@ def blend_masters(pred, paths: list[Path], letters: str | None, max_error: float
         raise GlyphError(f"cannot be made compatible with the other masters: {e} (leave the "
                          f"letter out with --letters)",
                          paths[e.master], letters[e.letter]) from None
-    for j in range(len(letters)):
-        for m, cs in enumerate(smooth_joints([css[j] for css in refined])):
-            refined[m][j] = cs
     upm = int(srcs[0].info.units_per_em)
+    scale = [upm / float(src.info.units_per_em) for src in srcs]
+
+    def written(css_j):  # one letter's masters, smoothed, in the first font's units
+        css_j = smooth_joints(css_j)
+        return css_j, [Outline([c * k for c in cs.outline("source").contours])
+                       for cs, k in zip(css_j, scale)]
+    glyph_outlines = []
+    for j in range(len(letters)):
+        css_j, outs = written([css[j] for css in refined])
+        if not instances_clean(outs):
+            # the masters' curves are compatible but some instance between them folds (a
+            # serif's spur carried by one curve that a sans draws straight): the letter is
+            # fitted again with curves split alike in all masters, finer until it is clean
+            for px in LAST_RESORT_PX:
+                if max_error and px >= max_error:
+                    continue
+                got = refine_compatible([[curves[m][j]] for m in range(len(srcs))],
+                                        [[S[j].outline] for S in samples], refine_steps, px)
+                cand = written([g[0] for g in got])
+                if instances_clean(cand[1]):
+                    css_j, outs = cand
+                    break
+        for m, cs in enumerate(css_j):
+            refined[m][j] = cs
+        glyph_outlines.append(outs)
     masters = []
-    for src, S, css in zip(srcs, samples, refined):
-        k = upm / float(src.info.units_per_em)
-        glyphs = [(s.char, Outline([c * k for c in cs.outline("source").contours]),
-                   s.advance * k) for s, cs in zip(S, css)]
+    for m, (src, S) in enumerate(zip(srcs, samples)):
+        glyphs = [(s.char, glyph_outlines[j][m], s.advance * scale[m])
+                  for j, s in enumerate(S)]
         masters.append((src.info, glyphs))
     # one direction per contour for all masters: the first font's (orient by geometry),
     # so that no master's contour is reversed against the others'
@@ -212,7 +255,10 @@ def blend_fonts(pred, paths: list[Path], out: Path, letters: str | None, max_err
             inst.location = {a.name: (stop if k == i else 0) for k, a in enumerate(doc.axes, 1)}
             doc.addInstance(inst)
     try:
-        vf, _, _ = varLib.build(doc, exclude=["MVAR"])
+        # optimize=False: every point's delta stored, so that every instance is exactly
+        # the interpolation instances_clean checked (IUP would infer some points' deltas
+        # within half a unit)
+        vf, _, _ = varLib.build(doc, exclude=["MVAR"], optimize=False)
     except Exception as e:  # varLib's own errors name the glyph that does not fit
         raise GlyphvecError(f"the masters do not compile into a variable font ({e})",
                             paths[0]) from None

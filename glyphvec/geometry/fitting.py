@@ -420,6 +420,34 @@ class IncompatibleError(ValueError):
         self.master = master
 
 
+def _piece_length(ct: Contour, i0: int, i1: int) -> np.ndarray:
+    """Cumulative arc length along the samples ``i0`` … ``i1`` (from 0)."""
+    q = _piece(ct, i0, i1)
+    return np.r_[0.0, np.cumsum(np.linalg.norm(np.diff(q, axis=0), axis=1))]
+
+
+def _ends(ct: Contour, idx: np.ndarray, k: int) -> tuple[int, int]:
+    n = len(idx)
+    return int(idx[k]), int(idx[(k + 1) % n] + (len(ct) if k + 1 == n else 0))
+
+
+def _fraction(ct: Contour, idx: np.ndarray, k: int, where: int) -> float:
+    """Where the sample ``where`` lies along curve ``k``'s piece, as a fraction of its
+    length (0.5 where it is not inside)."""
+    i0, i1 = _ends(ct, idx, k)
+    if not i0 < where < i1:
+        return 0.5
+    d = _piece_length(ct, i0, i1)
+    return float(d[where - i0] / d[-1]) if d[-1] > 0 else 0.5
+
+
+def _at_fraction(ct: Contour, idx: np.ndarray, k: int, frac: float) -> int:
+    """The sample of curve ``k``'s piece at ``frac`` of its length."""
+    i0, i1 = _ends(ct, idx, k)
+    d = _piece_length(ct, i0, i1)
+    return i0 + int(np.argmin(np.abs(d - frac * d[-1])))
+
+
 def _split_at(ct: Contour, idx: np.ndarray, k: int, where: int) -> int | None:
     """A sample index inside curve ``k``'s piece to split it at (``where`` if it is
     inside, else the middle), or None where the piece is too short to split."""
@@ -429,14 +457,55 @@ def _split_at(ct: Contour, idx: np.ndarray, k: int, where: int) -> int | None:
     return w if i0 < w < i1 else None
 
 
+#: rounds of :func:`_consensus` in :func:`fit_compatible`
+CONSENSUS_ROUNDS = 2
+#: weight in the consensus of a point on a corner against a free point: where one master
+#: has a corner and another a smooth stretch, the smooth one follows the corner
+CONSENSUS_CORNER_WEIGHT = 10.0
+
+
+def _consensus(jobs, idx):
+    """Each master's on-curve points placed again (:func:`place_points`) near one guess for
+    all masters: the mean of where they are now, each master's points taken relative to its
+    letter's bounding box, a point on a corner weighing ``CONSENSUS_CORNER_WEIGHT``.  Each
+    master's own network guess puts a free point (one not on a corner) on the top bar of
+    one font's Z and on the diagonal of another's, so the loop's points do not stand for
+    the same parts of the letter and the instances between them cut across; one guess for
+    all makes the same choice in every master.  The points are not slid afterwards
+    (:func:`slide` lowers each master's own fit error with no regard for where the other
+    masters' points are: it undid the consensus on a smooth counter)."""
+    boxes = []
+    for jm in jobs:
+        allp = np.concatenate([ct.pts for ct, _, _ in jm])
+        lo, hi = allp.min(0), allp.max(0)
+        boxes.append((lo, np.maximum(hi - lo, 1e-9)))
+    out = [list(ix) for ix in idx]
+    for li in range(len(jobs[0])):
+        rel, wts = [], []
+        for m, (lo, size) in enumerate(boxes):
+            ct = jobs[m][li][0]
+            at = idx[m][li] % len(ct)
+            rel.append((ct.pts[at] - lo) / size)
+            wts.append(np.where(ct.corner[at], CONSENSUS_CORNER_WEIGHT, 1.0))
+        wts = np.array(wts)[..., None]
+        mean = (np.array(rel) * wts).sum(0) / wts.sum(0)
+        for m, (lo, size) in enumerate(boxes):
+            ct = jobs[m][li][0]
+            out[m][li] = place_points(ct, lo + mean * size)
+    return out
+
+
 def fit_compatible(css: list[CurveSet], targets, max_error_px: float | None = None,
                    max_curves: int = 96) -> list[tuple[CurveSet, np.ndarray]]:
     """:func:`fit_constrained` of one letter in several masters so that every master gets
     the same topology and curve order (interpolation-compatible): each master's loops must
-    stand for its contours one to one (else :class:`IncompatibleError`); with
+    stand for its contours one to one (else :class:`IncompatibleError`); the on-curve
+    points are placed near one guess for all masters (:func:`_consensus`), so that each
+    stands for the same part of the letter in every master; with
     ``max_error_px``, a curve is split in *every* master where *any* master's piece is fitted
-    worse than that (the union of what each needs), each master splitting at its own worst
-    sample, until all are within it or a master has ``max_curves`` curves."""
+    worse than that (the union of what each needs), at the same fraction of its length in
+    every master (where the worst-fitted master's piece is farthest from its curve), until
+    all are within it or a master has ``max_curves`` curves."""
     jobs = []
     for m, (cs, t) in enumerate(zip(css, targets)):
         jm = _loop_jobs(cs, t)
@@ -447,6 +516,8 @@ def fit_compatible(css: list[CurveSet], targets, max_error_px: float | None = No
                                        f"template's {n_loops} loop(s) one to one")
         jobs.append(jm)
     idx = [[slide(ct, place_points(ct, guess)) for ct, guess, _ in jm] for jm in jobs]
+    for _ in range(CONSENSUS_ROUNDS if len(css) > 1 else 0):
+        idx = _consensus(jobs, idx)
     origin = [list(org) for _, _, org in jobs[0]]
     if max_error_px:
         total = sum(len(o) for o in origin)
@@ -459,7 +530,13 @@ def fit_compatible(css: list[CurveSet], targets, max_error_px: float | None = No
                 for k in np.argsort(-worst):
                     if worst[k] <= max_error_px or total + len(ins) >= max_curves:
                         break
-                    at = [_split_at(jobs[m][li][0], idx[m][li], int(k), errs[m][1][k])
+                    # at the same fraction of the piece's length in every master: that of
+                    # the worst-fitted master's worst sample (each master's own worst sample
+                    # would split different parts of the letter)
+                    mw = int(np.argmax([e[k] for e, _ in errs]))
+                    frac = _fraction(jobs[mw][li][0], idx[mw][li], int(k), errs[mw][1][k])
+                    at = [_split_at(jobs[m][li][0], idx[m][li], int(k),
+                                    _at_fraction(jobs[m][li][0], idx[m][li], int(k), frac))
                           for m in range(len(css))]
                     if all(w is not None for w in at):
                         ins[int(k)] = at
@@ -473,7 +550,7 @@ def fit_compatible(css: list[CurveSet], targets, max_error_px: float | None = No
                         new.append(int(i))
                         if k in ins:
                             new.append(ins[k][m])
-                    idx[m][li] = slide(jobs[m][li][0], np.array(new, np.int64))
+                    idx[m][li] = np.array(new, np.int64)  # not slid: see _consensus
                 org = []
                 for k, o in enumerate(origin[li]):
                     org += [o, o] if k in ins else [o]
