@@ -6,9 +6,12 @@ import torch
 from glyphvec.model.network import GlyphNet, ModelConfig, load_weights, n_params, save_weights
 
 
-@pytest.mark.parametrize("coords,pool", [(False, "avg"), (True, "flatten")])
-def test_untrained_model_outputs_its_templates(coords, pool):
-    m = GlyphNet(ModelConfig(widths=(8, 16), blocks=(1, 1), coords=coords, pool=pool)).eval()
+@pytest.mark.parametrize("coords,pool,condition", [
+    (False, "avg", "onehot"), (True, "flatten", "onehot"), (False, "keypoints", "onehot"),
+    (False, "avg", "film"), (False, "keypoints", "film")])
+def test_untrained_model_outputs_its_templates(coords, pool, condition):
+    m = GlyphNet(ModelConfig(widths=(8, 16), blocks=(1, 2), coords=coords, pool=pool,
+                             condition=condition, keypoints=8, embed=16)).eval()
     x = torch.rand(3, 1, 128, 128)
     letters = torch.tensor([0, 1, 14])  # A, B, O
     out = m(x, letters)
@@ -54,3 +57,61 @@ def test_model_files_from_before_the_classifier_still_load(tmp_path):
     d = json.loads(cfg.to_json())
     del d["classifier"]
     assert ModelConfig.from_json(json.dumps(d)) == cfg
+
+
+def test_film_and_keypoint_models_see_the_letter_and_round_trip(tmp_path):
+    """Lever c: the letter reaches a FiLM model only through its embedding (not as input
+    planes), and changes the output once trained away from zero; lever b: the keypoint
+    head adds two coordinates per heatmap.  Both save and load with their config."""
+    torch.manual_seed(0)
+    cfg = ModelConfig(widths=(8, 16), blocks=(1, 1), pool="keypoints", condition="film",
+                      keypoints=4, embed=8)
+    m = GlyphNet(cfg)
+    assert m.stem[0].in_channels == 1  # the image alone
+    assert m.fc.in_features == 16 + 2 * 4 + 8
+    with torch.no_grad():
+        for p in list(m.film.parameters()) + list(m.head_points.parameters()):
+            p.normal_(0, 0.1)
+    m.eval()
+    x = torch.rand(2, 1, 128, 128)
+
+    def delta(letters):  # what the network adds to the letters' templates (logit space)
+        out = m(x, torch.tensor(letters))
+        return torch.logit(out["points"]) - torch.logit(out["template"].clamp(1e-3, 1 - 1e-3))
+    a, d = delta([0, 0]), delta([0, 5])
+    assert torch.allclose(a[0], d[0]) and not torch.allclose(a[1], d[1], atol=1e-3)
+    b = m(x, torch.tensor([0, 5]))["points"]
+    p = tmp_path / "m.safetensors"
+    save_weights(m, p)
+    back = load_weights(p)
+    assert back.cfg == cfg
+    assert torch.equal(back(x, torch.tensor([0, 5]))["points"], b)
+
+
+def test_model_files_with_the_encoder_in_one_piece_still_load():
+    """Weights saved before the encoder was split into stem and stages (encoder.0-2 the
+    stem, then one entry per residual block) load into the same network."""
+    torch.manual_seed(0)
+    cfg = ModelConfig(widths=(8, 16), blocks=(1, 2), classifier=False)
+    m = GlyphNet(cfg).eval()
+    old = {}
+    where = {"stages.0.0": 3, "stages.1.0": 4, "stages.1.1": 5}
+    for k, v in m.state_dict().items():
+        if k.startswith("stem."):
+            k = "encoder." + k[5:]
+        for new, i in where.items():
+            if k.startswith(new + "."):
+                k = f"encoder.{i}." + k[len(new) + 1:]
+        old[k] = v
+    assert any(k.startswith("encoder.5.") for k in old)
+    fresh = GlyphNet(cfg).eval()
+    fresh.load_state_dict(old)
+    x = torch.rand(1, 1, 128, 128)
+    assert torch.equal(fresh(x, torch.tensor([3]))["points"], m(x, torch.tensor([3]))["points"])
+
+
+def test_unknown_head_or_conditioning_is_refused():
+    with pytest.raises(GlyphvecError):
+        GlyphNet(ModelConfig(widths=(8, 16), blocks=(1, 1), pool="max"))
+    with pytest.raises(GlyphvecError):
+        GlyphNet(ModelConfig(widths=(8, 16), blocks=(1, 1), condition="text"))

@@ -50,8 +50,14 @@ def _given_on_command_line(given: dict, renames: dict) -> dict:
 @click.option("--device", default="auto", show_default=True, help="auto, cpu, cuda, cuda:N")
 @click.option("--threads", default=0, help="torch threads (0: default).")
 @click.option("--coords", is_flag=True, help="Model: add x, y input channels (CoordConv).")
-@click.option("--pool", type=click.Choice(["avg", "flatten"]), default="avg",
-              show_default=True, help="Model: global average pool, or flatten the last map.")
+@click.option("--pool", type=click.Choice(["avg", "flatten", "keypoints"]), default="avg",
+              show_default=True, help="Model: global average pool, flatten the last map, or "
+              "the average beside soft-argmax keypoints of the map before it.")
+@click.option("--condition", type=click.Choice(["onehot", "film"]), default="onehot",
+              show_default=True, help="Model: the letter as one-hot input planes (the "
+              "paper), or an embedding scaling and shifting each stage's output.")
+@click.option("--blocks", default=None, help="Residual blocks per stage, e.g. 1,2,2,1 "
+              "(default: one each).")
 @click.option("--template-hold", default=1500, show_default=True,
               help="Steps at full template weight before it decays.")
 @click.option("--template-decay", default=500.0, show_default=True,
@@ -74,16 +80,25 @@ def _given_on_command_line(given: dict, renames: dict) -> dict:
 def train(data, out, steps, batch, lr, loss, no_surface, no_alignment, templates, ckpt_every,
           val_every, val_samples, width, seed, device, threads, coords, pool, template_hold,
           template_decay, time_limit, resume, align_region, lr_schedule, no_classifier,
-          damage, precision, compile_, distill, distill_weight):
+          damage, precision, compile_, distill, distill_weight, condition, blocks):
     """Train the predictor (also under torchrun --nproc_per_node=N)."""
     from glyphvec.model.checkpoint import resumed_settings
     from glyphvec.model.network import ModelConfig
     from glyphvec.model.training import TrainConfig, train as run_train
-    mc = ModelConfig(templates=templates, coords=coords, pool=pool,
+    mc = ModelConfig(templates=templates, coords=coords, pool=pool, condition=condition,
                      classifier=not no_classifier)
-    if width:
-        mc.widths = tuple(int(w) for w in width.split(","))
-        mc.blocks = (1,) * len(mc.widths)
+    try:
+        if width:
+            mc.widths = tuple(int(w) for w in width.split(","))
+            mc.blocks = (1,) * len(mc.widths)
+        if blocks:
+            mc.blocks = tuple(int(b) for b in blocks.split(","))
+    except ValueError:
+        raise click.BadParameter("a comma-separated list of whole numbers",
+                                 param_hint="--width/--blocks") from None
+    if len(mc.blocks) != len(mc.widths) or min(mc.blocks) < 1:
+        raise click.BadParameter(f"{len(mc.widths)} numbers ≥ 1, one per stage",
+                                 param_hint="--blocks")
     fields = dict(steps=steps, batch=batch, lr=lr, loss=loss, surface=not no_surface,
                   alignment=not no_alignment, ckpt_every=ckpt_every, val_every=val_every,
                   val_samples=val_samples, seed=seed, device=device, threads=threads,

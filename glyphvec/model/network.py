@@ -38,7 +38,13 @@ class ModelConfig:
     max_stroke: float = 0.02  # stroke width range in canvas units (0.02 = 2.56 px at 128²)
     templates: str = "letter"  # "letter" or "simple"
     coords: bool = False  # add x, y coordinate channels to the input (CoordConv)
-    pool: str = "avg"  # "avg" (global average, as ResNet) or "flatten" (keeps the layout)
+    pool: str = "avg"  # "avg" (global average, as ResNet), "flatten" (keeps the layout) or
+    # "keypoints": the average beside the soft-argmax positions of `keypoints` heatmaps
+    # drawn on the last stage but one (where things are, issue 19 lever b)
+    keypoints: int = 64
+    condition: str = "onehot"  # "onehot": the letter as L broadcast input planes (the
+    # paper); "film": an embedding scaling and shifting every stage's output (lever c)
+    embed: int = 64  # size of the letter embedding for "film"
     classifier: bool = True  # a small separate CNN that recognises the letter from the image
     classifier_arch: str = "conv4"  # "conv4" (trained beside the predictor) or "res"
     placement: dict = field(default_factory=lambda: dict(PLACEMENT))
@@ -54,6 +60,9 @@ class ModelConfig:
         d["widths"], d["blocks"] = tuple(d["widths"]), tuple(d["blocks"])
         d.setdefault("classifier", False)  # model files from before the classifier
         d.setdefault("classifier_arch", "conv4")  # ... and from before its second design
+        d.setdefault("keypoints", 64)  # ... and from before levers b, c
+        d.setdefault("condition", "onehot")
+        d.setdefault("embed", 64)
         return cls(**d)
 
 
@@ -150,17 +159,38 @@ class GlyphNet(nn.Module):
         super().__init__()
         self.cfg = cfg
         L = len(cfg.alphabet)
-        cin0 = 1 + L + (2 if cfg.coords else 0)
-        layers = [nn.Conv2d(cin0, cfg.stem, 3, 2, 1, bias=False), nn.BatchNorm2d(cfg.stem),
-                  nn.ReLU()]
-        cin = cfg.stem
+        if cfg.pool not in ("avg", "flatten", "keypoints"):
+            raise GlyphvecError(f"pool {cfg.pool!r}: one of avg, flatten, keypoints")
+        if cfg.condition not in ("onehot", "film"):
+            raise GlyphvecError(f"condition {cfg.condition!r}: one of onehot, film")
+        film = cfg.condition == "film"
+        cin0 = 1 + (0 if film else L) + (2 if cfg.coords else 0)
+        self.stem = nn.Sequential(nn.Conv2d(cin0, cfg.stem, 3, 2, 1, bias=False),
+                                  nn.BatchNorm2d(cfg.stem), nn.ReLU())
+        cin, stages = cfg.stem, []
         for w, nb in zip(cfg.widths, cfg.blocks):
+            blocks = []
             for b in range(nb):
-                layers.append(Block(cin, w, 2 if b == 0 else 1))
+                blocks.append(Block(cin, w, 2 if b == 0 else 1))
                 cin = w
-        self.encoder = nn.Sequential(*layers)
+            stages.append(nn.Sequential(*blocks))
+        self.stages = nn.ModuleList(stages)
+        if film:
+            # per stage a scale and shift of its output from the letter's embedding; zero
+            # at the start, so an untrained network is the unconditioned one
+            self.letter_embed = nn.Embedding(L, cfg.embed)
+            self.film = nn.ModuleList(nn.Linear(cfg.embed, 2 * w) for w in cfg.widths)
+            for lin in self.film:
+                nn.init.zeros_(lin.weight)
+                nn.init.zeros_(lin.bias)
         side = cfg.res // 2 ** (1 + len(cfg.widths))
-        self.fc = nn.Linear(cin * (side * side if cfg.pool == "flatten" else 1), cfg.hidden)
+        n_in = cin * (side * side if cfg.pool == "flatten" else 1)
+        if cfg.pool == "keypoints":
+            self.heat = nn.Conv2d(cfg.widths[-2], cfg.keypoints, 1)
+            n_in += 2 * cfg.keypoints
+        if film:
+            n_in += cfg.embed
+        self.fc = nn.Linear(n_in, cfg.hidden)
         self.head_points = nn.Linear(cfg.hidden, cfg.max_curves * 4)
         self.head_strokes = nn.Linear(cfg.hidden, cfg.max_curves)
         nn.init.zeros_(self.head_points.weight)
@@ -177,6 +207,33 @@ class GlyphNet(nn.Module):
         self.register_buffer("tpl_next", N)
         self.register_buffer("tpl_mask", M)
 
+    def _load_from_state_dict(self, state, prefix, *args, **kwargs):
+        # model files from before the encoder was split into stem and stages (for FiLM and
+        # the keypoint head) name it one Sequential: encoder.0-2 the stem, then one entry
+        # per residual block
+        old = [k for k in state if k.startswith(prefix + "encoder.")]
+        if old:
+            where, i = {}, 3
+            for s, nb in enumerate(self.cfg.blocks):
+                for b in range(nb):
+                    where[i] = f"stages.{s}.{b}"
+                    i += 1
+            for k in old:
+                idx, rest = k[len(prefix) + 8:].split(".", 1)
+                idx = int(idx)
+                new = f"stem.{idx}" if idx < 3 else where[idx]
+                state[f"{prefix}{new}.{rest}"] = state.pop(k)
+        super()._load_from_state_dict(state, prefix, *args, **kwargs)
+
+    @staticmethod
+    def _soft_argmax(logits):
+        """(B, K, H, W) → (B, 2K): the expected x, y in [-1, 1] of each map's softmax."""
+        B, K, H, W = logits.shape
+        p = torch.softmax(logits.float().flatten(2), -1).view(B, K, H, W)
+        xs = torch.linspace(-1, 1, W, device=logits.device)
+        ys = torch.linspace(-1, 1, H, device=logits.device)
+        return torch.cat([(p.sum(2) * xs).sum(-1), (p.sum(3) * ys).sum(-1)], 1)
+
     def forward(self, image, letter, classify: bool | None = None):
         """``image`` (B, 1, R, R) ink in [0, 1]; ``letter`` (B,) index into the alphabet;
         ``classify``: also the letter classifier's logits (default: while training).
@@ -185,15 +242,33 @@ class GlyphNet(nn.Module):
         (B, C, 3, 2), ``mask`` (B, C), ``template`` (B, C, 2, 2).
         """
         B, _, H, W = image.shape
-        onehot = F.one_hot(letter.long(), len(self.cfg.alphabet)).to(image.dtype)
-        chans = [image, onehot[:, :, None, None].expand(-1, -1, H, W)]
+        film = self.cfg.condition == "film"
+        chans = [image]
+        if not film:
+            onehot = F.one_hot(letter.long(), len(self.cfg.alphabet)).to(image.dtype)
+            chans.append(onehot[:, :, None, None].expand(-1, -1, H, W))
         if self.cfg.coords:
             ys = torch.linspace(-1, 1, H, device=image.device, dtype=image.dtype)
             xs = torch.linspace(-1, 1, W, device=image.device, dtype=image.dtype)
             chans += [xs[None, None, None, :].expand(B, 1, H, W),
                       ys[None, None, :, None].expand(B, 1, H, W)]
-        f = self.encoder(torch.cat(chans, 1))
+        f = self.stem(torch.cat(chans, 1))
+        emb = self.letter_embed(letter.long()) if film else None
+        maps = []
+        for i, stage in enumerate(self.stages):
+            f = stage(f)
+            if film:
+                g, b = self.film[i](emb).to(f.dtype)[:, :, None, None].chunk(2, 1)
+                f = f * (1 + g) + b
+            maps.append(f)
         h = f.flatten(1) if self.cfg.pool == "flatten" else f.mean((2, 3))
+        extra = []
+        if self.cfg.pool == "keypoints":
+            extra.append(self._soft_argmax(self.heat(maps[-2])).to(h.dtype))
+        if film:
+            extra.append(emb.to(h.dtype))
+        if extra:
+            h = torch.cat([h] + extra, 1)
         h = F.relu(self.fc(h))
         tpl = self.tpl_points[letter]
         base = torch.logit(tpl.clamp(1e-3, 1 - 1e-3))
