@@ -6,12 +6,14 @@ import torch
 from glyphvec.model.network import GlyphNet, ModelConfig, load_weights, n_params, save_weights
 
 
-@pytest.mark.parametrize("coords,pool,condition", [
-    (False, "avg", "onehot"), (True, "flatten", "onehot"), (False, "keypoints", "onehot"),
-    (False, "avg", "film"), (False, "keypoints", "film")])
-def test_untrained_model_outputs_its_templates(coords, pool, condition):
+@pytest.mark.parametrize("coords,pool,condition,passes", [
+    (False, "avg", "onehot", 1), (True, "flatten", "onehot", 1),
+    (False, "keypoints", "onehot", 1), (False, "avg", "film", 1),
+    (False, "keypoints", "film", 1), (False, "avg", "onehot", 2)])
+def test_untrained_model_outputs_its_templates(coords, pool, condition, passes):
     m = GlyphNet(ModelConfig(widths=(8, 16), blocks=(1, 2), coords=coords, pool=pool,
-                             condition=condition, keypoints=8, embed=16)).eval()
+                             condition=condition, keypoints=8, embed=16,
+                             passes=passes)).eval()
     x = torch.rand(3, 1, 128, 128)
     letters = torch.tensor([0, 1, 14])  # A, B, O
     out = m(x, letters)
@@ -115,3 +117,31 @@ def test_unknown_head_or_conditioning_is_refused():
         GlyphNet(ModelConfig(widths=(8, 16), blocks=(1, 1), pool="max"))
     with pytest.raises(GlyphvecError):
         GlyphNet(ModelConfig(widths=(8, 16), blocks=(1, 1), condition="text"))
+
+
+def test_a_second_pass_sees_a_drawing_of_the_first_and_corrects_it(tmp_path):
+    """Lever d: with two passes the second sees the image beside the first pass's curves
+    drawn as lines, and starts from the first pass's points."""
+    import numpy as np
+    seg = torch.tensor([[[[0.25, 0.5], [0.5, 0.5], [0.75, 0.5]]]])  # y = 0.5, x .25 … .75
+    ink = GlyphNet.drawing(seg, torch.tensor([[True]]), 128)[0, 0].numpy()
+    assert ink.shape == (128, 128)
+    assert ink[64, 40:88].min() > 0.5 and ink[63, 40:88].min() > 0.5  # on the line
+    assert ink[70:, :].max() == 0 and ink[:58, :].max() == 0 and ink[:, :28].max() == 0
+    torch.manual_seed(0)
+    m = GlyphNet(ModelConfig(widths=(8, 16), blocks=(1, 1), passes=2))
+    assert m.stem[0].in_channels == 1 + 1 + 26
+    with torch.no_grad():
+        m.head_points.weight.normal_(0, 0.05)
+    m.eval()
+    x = torch.rand(2, 1, 128, 128)
+    out = m(x, torch.tensor([0, 14]))
+    first = out["first"]
+    assert not torch.allclose(first["points"], first["template"], atol=1e-3)
+    assert not torch.allclose(out["points"], first["points"], atol=1e-4)
+    p = tmp_path / "m.safetensors"
+    save_weights(m, p)
+    back = load_weights(p)
+    assert back.cfg.passes == 2
+    assert np.allclose(back(x, torch.tensor([0, 14]))["points"].detach().numpy(),
+                       out["points"].detach().numpy())

@@ -358,17 +358,18 @@ def test_distill_targets_and_training_with_them(tiny_data, tiny_model, tmp_path)
 
 
 def test_film_keypoint_runs_resume_exactly_and_bad_blocks_are_refused(tiny_data, tmp_path):
-    """The lever models (--condition film, --pool keypoints, --blocks) train, keep their
-    model on --resume and resume exactly; a --blocks list that does not fit the stages
-    is refused before anything is written."""
-    opts = ("--condition", "film", "--pool", "keypoints", "--blocks", "1,2")
+    """The lever models (--condition film, --pool keypoints, --blocks, --passes 2) train,
+    keep their model on --resume and resume exactly; a --blocks list that does not fit the
+    stages is refused before anything is written."""
+    opts = ("--condition", "film", "--pool", "keypoints", "--blocks", "1,2", "--passes", "2")
     a, b = tmp_path / "a", tmp_path / "b"
     assert _train(tiny_data, a, 4, *opts).exit_code == 0
     assert _train(tiny_data, b, 2, *opts).exit_code == 0
     r = _train(tiny_data, b, 4, "--resume")
     assert r.exit_code == 0, r.output
     model = json.loads((b / "config.json").read_text())["model"]
-    assert (model["condition"], model["pool"], model["blocks"]) == ("film", "keypoints", [1, 2])
+    assert (model["condition"], model["pool"], model["blocks"], model["passes"]) == \
+        ("film", "keypoints", [1, 2], 2)
     wa, wb = load_file(a / "model.safetensors"), load_file(b / "model.safetensors")
     assert any(k.startswith("film.") for k in wa)
     for k in wa:

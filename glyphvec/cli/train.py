@@ -56,6 +56,9 @@ def _given_on_command_line(given: dict, renames: dict) -> dict:
 @click.option("--condition", type=click.Choice(["onehot", "film"]), default="onehot",
               show_default=True, help="Model: the letter as one-hot input planes (the "
               "paper), or an embedding scaling and shifting each stage's output.")
+@click.option("--passes", type=click.IntRange(1, 2), default=1, show_default=True,
+              help="Model: 2 adds a second pass that sees the image beside a drawing of the "
+              "first pass's curves and corrects them (both passes trained).")
 @click.option("--blocks", default=None, help="Residual blocks per stage, e.g. 1,2,2,1 "
               "(default: one each).")
 @click.option("--template-hold", default=1500, show_default=True,
@@ -80,13 +83,13 @@ def _given_on_command_line(given: dict, renames: dict) -> dict:
 def train(data, out, steps, batch, lr, loss, no_surface, no_alignment, templates, ckpt_every,
           val_every, val_samples, width, seed, device, threads, coords, pool, template_hold,
           template_decay, time_limit, resume, align_region, lr_schedule, no_classifier,
-          damage, precision, compile_, distill, distill_weight, condition, blocks):
+          damage, precision, compile_, distill, distill_weight, condition, blocks, passes):
     """Train the predictor (also under torchrun --nproc_per_node=N)."""
     from glyphvec.model.checkpoint import resumed_settings
     from glyphvec.model.network import ModelConfig
     from glyphvec.model.training import TrainConfig, train as run_train
     mc = ModelConfig(templates=templates, coords=coords, pool=pool, condition=condition,
-                     classifier=not no_classifier)
+                     passes=passes, classifier=not no_classifier)
     try:
         if width:
             mc.widths = tuple(int(w) for w in width.split(","))

@@ -9,6 +9,11 @@ The point head predicts an offset in logit space from the letter's template:
 untrained network already outputs the template; the decaying template loss of the paper
 keeps it there early on.  Templates, topology and config live in the module (buffers and
 config), so a weights file is self-contained.
+
+Options measured as issue 19's levers (docs/training.md): ``pool="keypoints"`` (soft-argmax
+positions beside the average), ``condition="film"`` (a letter embedding scaling and
+shifting every stage instead of one-hot input planes), wider or deeper stages, and
+``passes=2`` (a second pass that sees a drawing of the first pass's curves).
 """
 from __future__ import annotations
 
@@ -45,6 +50,8 @@ class ModelConfig:
     condition: str = "onehot"  # "onehot": the letter as L broadcast input planes (the
     # paper); "film": an embedding scaling and shifting every stage's output (lever c)
     embed: int = 64  # size of the letter embedding for "film"
+    passes: int = 1  # 2: a second pass sees the image beside a drawing of the first pass's
+    # curves and corrects them (issue 19 lever d)
     classifier: bool = True  # a small separate CNN that recognises the letter from the image
     classifier_arch: str = "conv4"  # "conv4" (trained beside the predictor) or "res"
     placement: dict = field(default_factory=lambda: dict(PLACEMENT))
@@ -63,6 +70,7 @@ class ModelConfig:
         d.setdefault("keypoints", 64)  # ... and from before levers b, c
         d.setdefault("condition", "onehot")
         d.setdefault("embed", 64)
+        d.setdefault("passes", 1)  # ... and from before lever d
         return cls(**d)
 
 
@@ -164,7 +172,9 @@ class GlyphNet(nn.Module):
         if cfg.condition not in ("onehot", "film"):
             raise GlyphvecError(f"condition {cfg.condition!r}: one of onehot, film")
         film = cfg.condition == "film"
-        cin0 = 1 + (0 if film else L) + (2 if cfg.coords else 0)
+        if cfg.passes not in (1, 2):
+            raise GlyphvecError(f"passes {cfg.passes}: 1 or 2")
+        cin0 = 1 + (0 if film else L) + (2 if cfg.coords else 0) + (cfg.passes - 1)
         self.stem = nn.Sequential(nn.Conv2d(cin0, cfg.stem, 3, 2, 1, bias=False),
                                   nn.BatchNorm2d(cfg.stem), nn.ReLU())
         cin, stages = cfg.stem, []
@@ -239,11 +249,44 @@ class GlyphNet(nn.Module):
         ``classify``: also the letter classifier's logits (default: while training).
 
         Returns a dict: ``points`` (B, C, 2, 2), ``strokes`` (B, C), ``segments``
-        (B, C, 3, 2), ``mask`` (B, C), ``template`` (B, C, 2, 2).
+        (B, C, 3, 2), ``mask`` (B, C), ``template`` (B, C, 2, 2); with two passes also
+        ``first``, the first pass's dict (the training loss scores both).
         """
+        tpl = self.tpl_points[letter]
+        base = torch.logit(tpl.clamp(1e-3, 1 - 1e-3))
+        if self.cfg.passes == 1:
+            out = self._pass(image, None, letter, base)
+        else:
+            first = self._pass(image, torch.zeros_like(image), letter, base)
+            with torch.no_grad():
+                drawn = self.drawing(first["segments"].detach().float(), first["mask"],
+                                     image.shape[-1]).to(image.dtype)
+                start = torch.logit(first["points"].detach().float().clamp(1e-4, 1 - 1e-4))
+            out = self._pass(image, drawn, letter, start.to(base.dtype))
+            out["first"] = first
+        if self.classifier is not None and (self.training if classify is None else classify):
+            out["letter_logits"] = self.classifier(image)
+        return out
+
+    @staticmethod
+    def drawing(segments, mask, res: int, width_px: float = 1.5):
+        """(B, 1, res, res): the curves drawn as lines ``width_px`` wide (1 within half the
+        width of them, falling to 0 one pixel further), from their distance field on a grid
+        of half the resolution."""
+        from glyphvec.geometry.fields import distance_field
+        from glyphvec.geometry.frame import pixel_grid
+        half = max(res // 2, 1)
+        grid = torch.as_tensor(pixel_grid(half), device=segments.device)
+        d = distance_field(segments, grid, valid=mask) * res  # px
+        ink = (1.0 - (d - 0.5 * width_px)).clamp(0, 1).view(-1, 1, half, half)
+        return F.interpolate(ink, size=(res, res), mode="bilinear", align_corners=False)
+
+    def _pass(self, image, drawn, letter, base):
         B, _, H, W = image.shape
         film = self.cfg.condition == "film"
         chans = [image]
+        if drawn is not None:
+            chans.append(drawn)
         if not film:
             onehot = F.one_hot(letter.long(), len(self.cfg.alphabet)).to(image.dtype)
             chans.append(onehot[:, :, None, None].expand(-1, -1, H, W))
@@ -271,7 +314,6 @@ class GlyphNet(nn.Module):
             h = torch.cat([h] + extra, 1)
         h = F.relu(self.fc(h))
         tpl = self.tpl_points[letter]
-        base = torch.logit(tpl.clamp(1e-3, 1 - 1e-3))
         delta = self.head_points(h).view(B, self.cfg.max_curves, 2, 2)
         points = torch.sigmoid(base + delta)
         strokes = torch.sigmoid(self.head_strokes(h)) * self.cfg.max_stroke
@@ -279,8 +321,6 @@ class GlyphNet(nn.Module):
         mask = self.tpl_mask[letter]
         out = {"points": points, "strokes": strokes, "mask": mask, "template": tpl,
                "segments": segments_from_points(points, nxt), "next": nxt}
-        if self.classifier is not None and (self.training if classify is None else classify):
-            out["letter_logits"] = self.classifier(image)
         return out
 
     def recognise(self, image):

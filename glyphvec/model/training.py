@@ -135,7 +135,12 @@ def forward(net, image, letter, precision: str = "fp32", classify=None) -> dict:
     with torch.autocast(device_type=image.device.type, dtype=torch.bfloat16):
         out = net(image.contiguous(memory_format=torch.channels_last), letter,
                   classify=classify)
-    return {k: v.float() if torch.is_tensor(v) and v.is_floating_point() else v
+    return _to_fp32(out)
+
+
+def _to_fp32(out: dict) -> dict:
+    return {k: _to_fp32(v) if isinstance(v, dict) else
+            v.float() if torch.is_tensor(v) and v.is_floating_point() else v
             for k, v in out.items()}
 
 
@@ -154,6 +159,10 @@ def make_train_step(cfg: TrainConfig, net, opt, batches, grid, res: int, device,
         b = {k: v.to(device) for k, v in b.items()}
         out = forward(net, b["image"], b["letter"], cfg.precision)
         loss, terms = compute_loss(out, b, cfg, step, grid, res)
+        if "first" in out:  # two passes: the first pass is scored as well
+            first, _ = compute_loss(out["first"], b, cfg, step, grid, res)
+            loss = loss + first
+            terms["loss"] += first.item()
         opt.zero_grad(set_to_none=True)
         loss.backward()
         opt.step()
