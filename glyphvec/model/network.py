@@ -255,14 +255,14 @@ class GlyphNet(nn.Module):
         tpl = self.tpl_points[letter]
         base = torch.logit(tpl.clamp(1e-3, 1 - 1e-3))
         if self.cfg.passes == 1:
-            out = self._pass(image, None, letter, base)
+            out = self._pass(image, None, letter, tpl, base)
         else:
-            first = self._pass(image, torch.zeros_like(image), letter, base)
+            first = self._pass(image, torch.zeros_like(image), letter, tpl, base)
             with torch.no_grad():
                 drawn = self.drawing(first["segments"].detach().float(), first["mask"],
                                      image.shape[-1]).to(image.dtype)
                 start = torch.logit(first["points"].detach().float().clamp(1e-4, 1 - 1e-4))
-            out = self._pass(image, drawn, letter, start.to(base.dtype))
+            out = self._pass(image, drawn, letter, tpl, start.to(base.dtype))
             out["first"] = first
         if self.classifier is not None and (self.training if classify is None else classify):
             out["letter_logits"] = self.classifier(image)
@@ -281,7 +281,9 @@ class GlyphNet(nn.Module):
         ink = (1.0 - (d - 0.5 * width_px)).clamp(0, 1).view(-1, 1, half, half)
         return F.interpolate(ink, size=(res, res), mode="bilinear", align_corners=False)
 
-    def _pass(self, image, drawn, letter, base):
+    def _pass(self, image, drawn, letter, tpl, base):
+        """One pass: the points ``sigmoid(base + Δ)`` (``base``: the template's logits, or a
+        first pass's); ``drawn``: the extra input channel of a second pass, or None."""
         B, _, H, W = image.shape
         film = self.cfg.condition == "film"
         chans = [image]
@@ -313,7 +315,6 @@ class GlyphNet(nn.Module):
         if extra:
             h = torch.cat([h] + extra, 1)
         h = F.relu(self.fc(h))
-        tpl = self.tpl_points[letter]
         delta = self.head_points(h).view(B, self.cfg.max_curves, 2, 2)
         points = torch.sigmoid(base + delta)
         strokes = torch.sigmoid(self.head_strokes(h)) * self.cfg.max_stroke
