@@ -6,6 +6,7 @@ for fp32 eager, bf16 (autocast + channels-last) eager, and both compiled, in one
 each after warm-up.
 
     python bench/train_speed.py [--data DATASET] [--steps 20] [--no-compile] [--json]
+    python bench/train_speed.py --levers [--threads 1]   # bf16 eager, issue 19's models
 
 Without --data, a small dataset is built first from the DejaVu fonts (`glyphvec dataset
 build`, 64² fields as the shipped model's) in a temporary folder.  --json prints one line:
@@ -47,10 +48,25 @@ def dataset(path: str | None) -> Path:
     return out
 
 
-def measure(data: GlyphData, precision: str, compiled: bool, steps: int, warm: int) -> float:
+#: the model options measured as issue 19's levers (docs/training.md), by label
+LEVERS = {
+    "shipped configuration": {},
+    "(b) --pool keypoints": {"pool": "keypoints"},
+    "(c) --condition film": {"condition": "film"},
+    "(e) --width 48,96,192,256 --blocks 1,2,2,1": {"widths": (48, 96, 192, 256),
+                                                   "blocks": (1, 2, 2, 1)},
+    "(c)+(e)": {"condition": "film", "widths": (48, 96, 192, 256), "blocks": (1, 2, 2, 1)},
+    "(c)+(e) narrower: 48,96,160,224": {"condition": "film", "widths": (48, 96, 160, 224),
+                                        "blocks": (1, 2, 2, 1)},
+    "(d) --passes 2": {"passes": 2},
+}
+
+
+def measure(data: GlyphData, precision: str, compiled: bool, steps: int, warm: int,
+            model: dict | None = None, label: str = "") -> float:
     torch.manual_seed(0)
     cfg = TrainConfig(alignment=False, precision=precision, compile=compiled,
-                      model=ModelConfig(alphabet=data.alphabet))
+                      model=ModelConfig(alphabet=data.alphabet, **(model or {})))
     res = int(data.meta["field_res"])
     grid = torch.tensor(pixel_grid(res))
     model = GlyphNet(cfg.model)
@@ -66,7 +82,7 @@ def measure(data: GlyphData, precision: str, compiled: bool, steps: int, warm: i
     for s in range(warm, warm + steps):
         step(s)
     dt = time.perf_counter() - t0
-    print(f"{precision} {'compiled' if compiled else 'eager'}: warm-up {t_warm:.1f} s, "
+    print(f"{label or precision} {'compiled' if compiled else 'eager'}: warm-up {t_warm:.1f} s, "
           f"{1000 * dt / steps:.0f} ms a step", file=sys.stderr)
     return cfg.batch * steps / dt
 
@@ -78,8 +94,19 @@ def main() -> None:
     ap.add_argument("--warm", type=int, default=3)
     ap.add_argument("--no-compile", action="store_true")
     ap.add_argument("--json", action="store_true")
+    ap.add_argument("--levers", action="store_true",
+                    help="ms a step of each lever model (bf16, eager) instead")
+    ap.add_argument("--threads", type=int, default=0, help="torch threads (0: default)")
     args = ap.parse_args()
+    if args.threads:
+        torch.set_num_threads(args.threads)
     data = GlyphData(dataset(args.data), "train")
+    if args.levers:
+        print("| model | ms a step (batch 32, bf16) |\n| --- | --- |")
+        for label, kw in LEVERS.items():
+            gps = measure(data, "bf16", False, args.steps, args.warm, kw, label)
+            print(f"| {label} | {1000 * 32 / gps:.0f} |")
+        return
     rows = []
     for compiled in (False,) if args.no_compile else (False, True):
         for precision in ("fp32", "bf16"):
