@@ -3,7 +3,7 @@ the share of clean glyphs (glyphvec.geometry.structure, on the outline as writte
 units rounded to integers), the share of the source's corners (turn > 30°) within 0.5 px of
 an on-curve point, Chamfer px and IoU (the metric), and the time per font.
 
-    python bench/clean.py FONT... [--max-error 0.25] [--markdown OUT.md]
+    python bench/clean.py FONT... [--max-error 0.25] [--markdown OUT.md] [--model M]
 
 Held-out faces: fonts kept outside the training corpus, e.g. Debian's fonts-lato,
 fonts-open-sans, fonts-roboto-unhinted, ... (`apt-get download` + `dpkg-deb -x`; the list
@@ -50,8 +50,9 @@ def main() -> None:
     ap.add_argument("fonts", nargs="+", type=Path)
     ap.add_argument("--max-error", type=float, default=0.25)
     ap.add_argument("--markdown", type=Path)
+    ap.add_argument("--model", default=None, help="weights file (default: the shipped model)")
     args = ap.parse_args()
-    pred = Predictor()
+    pred = Predictor(args.model, "cpu")
     # "network": the model's curves, folds straightened (what `glyphvec eval --no-refine`
     # scores); "--no-refine": what `vectorize --no-refine` writes (a glyph that is still
     # not clean fitted to its outline without the polish)
