@@ -302,6 +302,38 @@ def test_bf16_loss_and_gradients_agree_with_fp32(tiny_data):
     assert cos(whole[0], whole[1], dim=0) > 0.99
 
 
+def test_auto_precision_follows_the_machine(monkeypatch):
+    """The default, auto: bf16 on a CPU with AMX tiles, fp32 on one without (where bf16 is
+    emulated, 5× slower than fp32: docs/benchmarks.md); an explicit choice stands."""
+    import torch
+    from glyphvec.errors import GlyphvecError
+    from glyphvec.model import training
+    cpu = torch.device("cpu")
+    assert training.TrainConfig().precision == "auto"
+    monkeypatch.setattr(training, "_has_amx", lambda: True)
+    assert training.resolved_precision("auto", cpu) == "bf16"
+    monkeypatch.setattr(training, "_has_amx", lambda: False)
+    assert training.resolved_precision("auto", cpu) == "fp32"
+    assert training.resolved_precision("bf16", cpu) == "bf16"
+    assert training.resolved_precision("fp32", cpu) == "fp32"
+    with pytest.raises(GlyphvecError, match="precision"):
+        training.resolved_precision("fp16", cpu)
+
+
+def test_auto_precision_is_kept_as_asked_and_said(tiny_data, tmp_path, monkeypatch):
+    """config.json keeps "auto" (a resumed run follows the machine it lands on); the run
+    says what it resolved to, and warns of bf16 asked for on a CPU without AMX."""
+    from glyphvec.model import training
+    monkeypatch.setattr(training, "_has_amx", lambda: False)
+    r = _train(tiny_data, tmp_path / "a", 2)
+    assert r.exit_code == 0, r.output
+    assert json.loads((tmp_path / "a" / "config.json").read_text())["precision"] == "auto"
+    assert "precision fp32 (auto)" in r.output and "warning" not in r.output
+    r = _train(tiny_data, tmp_path / "b", 2, "--precision", "bf16")
+    assert r.exit_code == 0, r.output
+    assert "precision bf16\n" in r.output and "without AMX is emulated" in r.output
+
+
 def test_bf16_training_resumes_exactly(tiny_data, tmp_path):
     a, b = tmp_path / "a", tmp_path / "b"
     assert _train(tiny_data, a, 4, "--precision", "bf16").exit_code == 0

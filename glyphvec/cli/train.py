@@ -68,9 +68,10 @@ def _given_on_command_line(given: dict, renames: dict) -> dict:
 @click.option("--damage", default=0.0, show_default=True, type=click.FloatRange(0, 1),
               help="Fraction of input images damaged (erased blob, cut band, noise, blur; "
               "the target stays the clean outline): a prior for `repair`.")
-@click.option("--precision", type=click.Choice(["fp32", "bf16"]), default=None,
-              help="The network's arithmetic: bf16 autocast (AMX on this CPU; fp32 weights, "
-                   "optimizer and loss) or fp32. Default: TrainConfig's (docs/benchmarks.md).")
+@click.option("--precision", type=click.Choice(["auto", "fp32", "bf16"]), default=None,
+              help="The network's arithmetic: bf16 autocast (fp32 weights, optimizer and "
+                   "loss), fp32, or auto (the default): bf16 on a CPU with AMX or a GPU "
+                   "with bf16, fp32 elsewhere (docs/benchmarks.md).")
 @click.option("--distill", default="", help="Also a point loss to the dataset's distill set "
               "NAME (glyphvec dataset distill).")
 @click.option("--distill-weight", default=1.0, show_default=True,

@@ -60,9 +60,10 @@ class TrainConfig:
     lr_schedule: str = "constant"  # "constant" (the paper) or "cosine" (to lr/20 at `steps`)
     damage: float = 0.0  # fraction of input rasters damaged (augment.damage); target stays clean
     # the network's arithmetic: "fp32", or "bf16" (autocast of the network's forward and
-    # backward, channels-last tensors: bf16 matrix tiles (AMX) on this project's CPU; the
-    # weights, the optimizer and the loss stay fp32). docs/benchmarks.md, training speed
-    precision: str = "bf16"
+    # backward, channels-last tensors: bf16 matrix tiles (AMX) on a CPU that has them; the
+    # weights, the optimizer and the loss stay fp32), or "auto": bf16 where it is measured
+    # to win, fp32 elsewhere (`resolved_precision`). docs/benchmarks.md, training speed
+    precision: str = "auto"
     distill: str = ""  # a self-distillation set of the dataset (glyphvec dataset distill)
     distill_weight: float = 1.0  # weight of the point loss to its targets (canvas units²)
     compile: bool = False  # torch.compile the network (a one-off compile of ~40 s here)
@@ -113,14 +114,38 @@ def collate(items: list[dict]) -> dict:
     return out
 
 
-PRECISIONS = ("fp32", "bf16")
+PRECISIONS = ("auto", "fp32", "bf16")
+
+
+def _has_amx() -> bool:
+    """Whether this CPU has AMX tiles (torch's own CPU probe; False where torch lacks it)."""
+    probe = getattr(torch.cpu, "_is_amx_tile_supported", None)
+    try:
+        return bool(probe()) if probe else False
+    except RuntimeError:
+        return False
+
+
+def resolved_precision(precision: str, device) -> str:
+    """The arithmetic a run's step uses: ``precision`` itself, or for "auto" bf16 on a CPU
+    with AMX tiles (Sapphire Rapids: a whole step 1.8× fp32's) or a CUDA GPU with bf16, and
+    fp32 elsewhere: a CPU without them (AVX2 only, an AMD EPYC here) emulates bf16, 5× slower
+    than fp32 (docs/benchmarks.md).  A CPU with AVX512-BF16 but no AMX is not measured: fp32."""
+    if precision not in PRECISIONS:
+        raise GlyphvecError(f"precision {precision!r}: one of {', '.join(PRECISIONS)}")
+    if precision != "auto":
+        return precision
+    if device.type == "cuda":
+        return "bf16" if torch.cuda.is_bf16_supported() else "fp32"
+    return "bf16" if device.type == "cpu" and _has_amx() else "fp32"
 
 
 def prepare_model(model, cfg: TrainConfig):
     """The module the training step calls: ``model`` in channels-last memory for bf16, and
-    compiled with ``cfg.compile``.  Weights stay ``model``'s own (fp32)."""
-    if cfg.precision not in PRECISIONS:
-        raise GlyphvecError(f"precision {cfg.precision!r}: one of {', '.join(PRECISIONS)}")
+    compiled with ``cfg.compile``.  Weights stay ``model``'s own (fp32).  ``cfg.precision``
+    is resolved ("fp32" or "bf16", not "auto": ``resolved_precision``)."""
+    if cfg.precision not in ("fp32", "bf16"):
+        raise GlyphvecError(f"precision {cfg.precision!r}: fp32 or bf16 (resolved)")
     if cfg.precision == "bf16":
         model.to(memory_format=torch.channels_last)
     return torch.compile(model) if cfg.compile else model
@@ -253,6 +278,9 @@ def train(cfg: TrainConfig, resume: bool = False, progress: bool = True) -> dict
             device = torch.device("cuda", local)
             torch.cuda.set_device(device)
         dist.init_process_group("nccl" if device.type == "cuda" else "gloo")
+    # the step's arithmetic, resolved on this machine; config.json keeps what was asked
+    # ("auto" follows the machine a resumed run lands on)
+    precision = resolved_precision(cfg.precision, device)
     if cfg.threads:
         from glyphvec.geometry.fields import set_threads
         set_threads(cfg.threads)
@@ -287,8 +315,16 @@ def train(cfg: TrainConfig, resume: bool = False, progress: bool = True) -> dict
               f"{n_params(model)} parameters, device {device}, world {world}, "
               f"from step {step}", file=sys.stderr, flush=True)
     model.train()
-    train_step = make_train_step(cfg, prepare_model(model, cfg), opt, batches, grid, res,
-                                 device, rank, world)
+    step_cfg = replace(cfg, precision=precision)
+    if rank == 0:
+        print(f"glyphvec train: precision {step_cfg.precision}"
+              + (" (auto)" if cfg.precision == "auto" else ""), file=sys.stderr, flush=True)
+        if step_cfg.precision == "bf16" and device.type == "cpu" and not _has_amx():
+            print("glyphvec train: warning: bf16 on a CPU without AMX is emulated (about 5× "
+                  "slower than fp32 on an AVX2 CPU); --precision auto picks fp32 here",
+                  file=sys.stderr, flush=True)
+    train_step = make_train_step(step_cfg, prepare_model(model, step_cfg), opt, batches,
+                                 grid, res, device, rank, world)
 
     def validation(step: int, best: dict) -> tuple[dict, str | None]:
         metrics = validate(model.module if world > 1 else model, val, cfg, grid, res, device,
