@@ -334,6 +334,21 @@ def test_auto_precision_is_kept_as_asked_and_said(tiny_data, tmp_path, monkeypat
     assert "precision bf16\n" in r.output and "without AMX is emulated" in r.output
 
 
+def test_resume_keeps_compile_unless_told_otherwise(tiny_data, tmp_path):
+    """A run recorded with --compile keeps it on --resume; --no-compile turns it off."""
+    a = tmp_path / "a"
+    assert _train(tiny_data, a, 2).exit_code == 0
+    cfg = json.loads((a / "config.json").read_text())
+    assert cfg["compile"] is False
+    cfg["compile"] = True  # as a run started with --compile records it
+    (a / "config.json").write_text(json.dumps(cfg))
+    assert _train(tiny_data, a, 2, "--resume").exit_code == 0  # no step left: no compile
+    assert json.loads((a / "config.json").read_text())["compile"] is True
+    r = _train(tiny_data, a, 3, "--resume", "--no-compile")
+    assert r.exit_code == 0, r.output
+    assert json.loads((a / "config.json").read_text())["compile"] is False
+
+
 def test_bf16_training_resumes_exactly(tiny_data, tmp_path):
     a, b = tmp_path / "a", tmp_path / "b"
     assert _train(tiny_data, a, 4, "--precision", "bf16").exit_code == 0

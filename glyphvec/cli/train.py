@@ -76,8 +76,9 @@ def _given_on_command_line(given: dict, renames: dict) -> dict:
               "NAME (glyphvec dataset distill).")
 @click.option("--distill-weight", default=1.0, show_default=True,
               help="Weight of the point loss (squared canvas units).")
-@click.option("--compile", "compile_", is_flag=True,
-              help="torch.compile the network (a one-off compile, ~40 s here).")
+@click.option("--compile/--no-compile", "compile_", default=False,
+              help="torch.compile the network (a one-off compile, ~40 s here); a resumed "
+                   "run keeps its choice unless one of these is given.")
 @click.option("--time-limit", default=0.0, help="Stop with a checkpoint after N minutes.")
 @click.option("--resume", is_flag=True, help="Continue the run in --out.")
 @handle_errors
