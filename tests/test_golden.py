@@ -75,9 +75,39 @@ def produce(work: Path) -> dict[str, str]:
             for p in sorted(out.rglob("*")) if p.is_file()}
 
 
-def _read_manifest() -> dict[str, str]:
-    rows = (ln.split("  ", 1) for ln in MANIFEST.read_text().splitlines() if ln.strip())
-    return {path: digest for digest, path in rows}
+#: outputs whose bytes follow the CPU's vector unit: repair's image target and passes sum
+#: floats differently on AVX2 and AVX-512 (with the previous model, 35 of the 38 files made
+#: on an AVX-512 machine came out the same on an AVX2 one; these three did not). Their
+#: digests are kept per torch CPU capability ("<digest>  <path>  cpu=AVX2").
+CPU_DEPENDENT = ("repair/",)
+
+
+def _cpu() -> str:
+    import torch
+    return torch.backends.cpu.get_cpu_capability()
+
+
+def _read_manifest(cpu: str | None = None) -> dict[str, str]:
+    """{path: digest} of the portable outputs and, for ``cpu``, of the CPU-dependent ones;
+    ``cpu=None``: the raw rows, {(path, cpu or ""): digest}."""
+    rows = {}
+    for ln in MANIFEST.read_text().splitlines():
+        if ln.strip():
+            digest, path, *tag = ln.split("  ")
+            rows[(path, tag[0].removeprefix("cpu=") if tag else "")] = digest
+    if cpu is None:
+        return rows
+    return {p: d for (p, c), d in rows.items() if c in ("", cpu)}
+
+
+def _write_manifest(digests: dict[str, str], cpu: str) -> None:
+    """This machine's digests; other CPUs' digests of the CPU-dependent outputs are kept."""
+    rows = {k: d for k, d in (_read_manifest() if MANIFEST.exists() else {}).items()
+            if k[1] and k[1] != cpu}
+    for p, d in digests.items():
+        rows[(p, cpu if p.startswith(CPU_DEPENDENT) else "")] = d
+    MANIFEST.write_text("".join(f"{d}  {p}" + (f"  cpu={c}" if c else "") + "\n"
+                                for (p, c), d in sorted(rows.items())))
 
 
 def _produce_in_a_fresh_process(work: Path) -> dict[str, str]:
@@ -96,10 +126,26 @@ def _produce_in_a_fresh_process(work: Path) -> dict[str, str]:
 
 def test_outputs_are_byte_identical_to_the_golden_manifest(tmp_path):
     got = _produce_in_a_fresh_process(tmp_path)
-    want = _read_manifest()
-    assert sorted(got) == sorted(want), "a different set of output files"
+    want = _read_manifest(_cpu())
+    portable = sorted(p for p in got if not p.startswith(CPU_DEPENDENT))
+    assert portable == sorted(p for p in want if not p.startswith(CPU_DEPENDENT)), \
+        "a different set of output files"
+    assert all(p in got for p in want), "a different set of output files"
     changed = [p for p in want if got[p] != want[p]]
     assert not changed, f"outputs changed (not byte-identical): {changed}"
+    unchecked = sorted(p for p in got if p not in want)
+    if unchecked:  # no digest recorded for this CPU yet: `python tests/test_golden.py` adds it
+        import warnings
+        warnings.warn(f"golden: no digests for CPU {_cpu()}: {unchecked} not checked")
+
+
+def test_manifest_keeps_other_cpus_digests(tmp_path, monkeypatch):
+    monkeypatch.setattr(sys.modules[__name__], "MANIFEST", tmp_path / "m.sha256")
+    _write_manifest({"a.svg": "1", "repair/A.svg": "2"}, "AVX512")
+    _write_manifest({"a.svg": "1", "repair/A.svg": "3"}, "AVX2")
+    assert _read_manifest("AVX2") == {"a.svg": "1", "repair/A.svg": "3"}
+    assert _read_manifest("AVX512") == {"a.svg": "1", "repair/A.svg": "2"}
+    assert _read_manifest("NEON") == {"a.svg": "1"}
 
 
 if __name__ == "__main__":
@@ -107,5 +153,5 @@ if __name__ == "__main__":
     with tempfile.TemporaryDirectory() as d:
         digests = _produce_in_a_fresh_process(Path(d))
     MANIFEST.parent.mkdir(exist_ok=True)
-    MANIFEST.write_text("".join(f"{h}  {p}\n" for p, h in digests.items()))
-    print(f"wrote {MANIFEST} ({len(digests)} files)")
+    _write_manifest(digests, _cpu())
+    print(f"wrote {MANIFEST} ({len(digests)} files; {', '.join(CPU_DEPENDENT)} for CPU {_cpu()})")
