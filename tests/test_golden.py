@@ -8,7 +8,9 @@ implied points and a composite 'O') and one raster of the box; font files are wr
 ``SOURCE_DATE_EPOCH`` set, so their timestamps are fixed.
 
 A change that is meant to change the outputs regenerates the file, and says so in its
-commit:  ``python tests/test_golden.py``  (run from the repository root).
+commit:  ``python tests/test_golden.py``  (run from the repository root; ``--fresh`` drops
+the other CPUs' digests of the CPU-dependent outputs, for a change such as a new model
+that changes them everywhere: each other CPU adds its own again).
 """
 from __future__ import annotations
 
@@ -100,10 +102,11 @@ def _read_manifest(cpu: str | None = None) -> dict[str, str]:
     return {p: d for (p, c), d in rows.items() if c in ("", cpu)}
 
 
-def _write_manifest(digests: dict[str, str], cpu: str) -> None:
-    """This machine's digests; other CPUs' digests of the CPU-dependent outputs are kept."""
+def _write_manifest(digests: dict[str, str], cpu: str, fresh: bool = False) -> None:
+    """This machine's digests; other CPUs' digests of the CPU-dependent outputs are kept,
+    unless ``fresh`` (a change that changes the outputs on every CPU: a new model)."""
     rows = {k: d for k, d in (_read_manifest() if MANIFEST.exists() else {}).items()
-            if k[1] and k[1] != cpu}
+            if k[1] and k[1] != cpu and not fresh}
     for p, d in digests.items():
         rows[(p, cpu if p.startswith(CPU_DEPENDENT) else "")] = d
     MANIFEST.write_text("".join(f"{d}  {p}" + (f"  cpu={c}" if c else "") + "\n"
@@ -146,6 +149,8 @@ def test_manifest_keeps_other_cpus_digests(tmp_path, monkeypatch):
     assert _read_manifest("AVX2") == {"a.svg": "1", "repair/A.svg": "3"}
     assert _read_manifest("AVX512") == {"a.svg": "1", "repair/A.svg": "2"}
     assert _read_manifest("NEON") == {"a.svg": "1"}
+    _write_manifest({"a.svg": "4", "repair/A.svg": "5"}, "AVX2", fresh=True)
+    assert _read_manifest() == {("a.svg", ""): "4", ("repair/A.svg", "AVX2"): "5"}
 
 
 if __name__ == "__main__":
@@ -153,5 +158,5 @@ if __name__ == "__main__":
     with tempfile.TemporaryDirectory() as d:
         digests = _produce_in_a_fresh_process(Path(d))
     MANIFEST.parent.mkdir(exist_ok=True)
-    _write_manifest(digests, _cpu())
+    _write_manifest(digests, _cpu(), fresh="--fresh" in sys.argv)
     print(f"wrote {MANIFEST} ({len(digests)} files; {', '.join(CPU_DEPENDENT)} for CPU {_cpu()})")
