@@ -77,10 +77,11 @@ def produce(work: Path) -> dict[str, str]:
             for p in sorted(out.rglob("*")) if p.is_file()}
 
 
-#: outputs whose bytes follow the CPU's vector unit: repair's image target and passes sum
-#: floats differently on AVX2 and AVX-512 (with the previous model, 35 of the 38 files made
-#: on an AVX-512 machine came out the same on an AVX2 one; these three did not). Their
-#: digests are kept per torch CPU capability ("<digest>  <path>  cpu=AVX2").
+#: outputs whose bytes follow the CPU's vector unit: repair's come out differently on AVX2
+#: and AVX-512 machines (with the shipped model, 35 of the 38 files made on an AVX-512
+#: machine came out the same on an AVX2 one; these three did not; where in repair's float
+#: arithmetic they part is not traced). Their digests are kept per torch CPU capability
+#: ("<digest>  <path>  cpu=AVX2").
 CPU_DEPENDENT = ("repair/",)
 
 
