@@ -42,9 +42,15 @@ def page(tmp_path_factory, small_index, tiny_model):
 
 
 def _wait(fn, timeout=20):
+    """``fn()`` once it is truthy; an element the page replaced between finding it and
+    reading it (the curves are redrawn as results arrive) is looked for again."""
+    from selenium.common.exceptions import StaleElementReferenceException
     t0 = time.time()
     while time.time() - t0 < timeout:
-        v = fn()
+        try:
+            v = fn()
+        except StaleElementReferenceException:
+            v = None
         if v:
             return v
         time.sleep(0.1)
