@@ -74,3 +74,31 @@ def test_damaged_images_get_one_kind_each_and_all_kinds_occur():
             assert removed and torch.all(y <= x0)
             kinds.append("erase or cut")
     assert set(kinds) == {"blur", "noise", "erase or cut"}
+
+
+def test_specks_add_small_squares_of_ink_and_remove_none():
+    x = _letters()
+    y = augment.specks(x, _gen(), n=30, lo=1, hi=3)
+    assert torch.all(y >= x)
+    added = ((y > 0.5) & (x < 0.5)).sum((1, 2, 3))
+    # 30 squares of 1-9 px, some on ink or on each other
+    assert torch.all(added >= 10) and torch.all(added <= 30 * 9), added
+
+
+def test_damage_mix_puts_a_second_damage_on_the_first():
+    x = _letters(B=64)
+    one = augment.damage(x, _gen(5), 1.0)
+    assert torch.equal(augment.damage(x, _gen(5), 1.0, mix=0.0), one)  # the old stream
+    both = augment.damage(x, _gen(5), 1.0, mix=1.0)
+    # every image damaged twice: unlike one damage and unlike the clean image
+    assert (both != one).flatten(1).any(1).all()
+    assert (both != x).flatten(1).any(1).all()
+    assert torch.all((both >= 0) & (both <= 1))
+    half = augment.damage(x, _gen(5), 1.0, mix=0.5)
+    again = (half != one).flatten(1).any(1).float().mean().item()
+    assert 0.25 < again < 0.75
+    # a second kind of damage occurs: ink added to an erased or cut image, say
+    removed = ((one < 0.5) & (x > 0.5)).flatten(1).any(1)
+    only_removed = removed & (one <= x).flatten(1).all(1)
+    added = ((both > 0.5) & (one < 0.5)).flatten(1).any(1)
+    assert (only_removed & added).any()

@@ -237,23 +237,29 @@ def test_bad_data_leaves_no_run_folder(tmp_path):
 
 
 def test_damage_training_resumes_exactly_and_differs_from_clean(tiny_data, tmp_path):
-    a, b, c = tmp_path / "a", tmp_path / "b", tmp_path / "c"
-    assert _train(tiny_data, a, 4, "--damage", "0.5").exit_code == 0
-    assert _train(tiny_data, b, 2, "--damage", "0.5").exit_code == 0
+    a, b, c, d = (tmp_path / n for n in "abcd")
+    mixed = ("--damage", "0.5", "--damage-mix", "0.5")
+    assert _train(tiny_data, a, 4, *mixed).exit_code == 0
+    assert _train(tiny_data, b, 2, *mixed).exit_code == 0
     r = _train(tiny_data, b, 4, "--resume")  # the run's damage is kept on resume
     assert r.exit_code == 0, r.output
-    assert json.loads((b / "config.json").read_text())["damage"] == 0.5
+    saved = json.loads((b / "config.json").read_text())
+    assert saved["damage"] == 0.5 and saved["damage_mix"] == 0.5
     wa, wb = load_file(a / "model.safetensors"), load_file(b / "model.safetensors")
     for k in wa:
         assert np.array_equal(wa[k].numpy(), wb[k].numpy()), k
     assert _train(tiny_data, c, 4).exit_code == 0  # same seed, clean inputs
-    wc = load_file(c / "model.safetensors")
-    assert any(not np.array_equal(wa[k].numpy(), wc[k].numpy()) for k in wa)
+    assert _train(tiny_data, d, 4, "--damage", "0.5").exit_code == 0  # one damage each
+    for other in (c, d):
+        wo = load_file(other / "model.safetensors")
+        assert any(not np.array_equal(wa[k].numpy(), wo[k].numpy()) for k in wa), other
 
 
 def test_damage_outside_0_1_is_refused_before_anything_is_written(tiny_data, tmp_path):
     r = _train(tiny_data, tmp_path / "r", 2, "--damage", "30")
     assert r.exit_code == 2 and "--damage" in r.output
+    r = _train(tiny_data, tmp_path / "r", 2, "--damage", "0.5", "--damage-mix", "-1")
+    assert r.exit_code == 2 and "--damage-mix" in r.output
     assert not (tmp_path / "r").exists()
 
 

@@ -68,6 +68,9 @@ def _given_on_command_line(given: dict, renames: dict) -> dict:
 @click.option("--damage", default=0.0, show_default=True, type=click.FloatRange(0, 1),
               help="Fraction of input images damaged (erased blob, cut band, noise, blur; "
               "the target stays the clean outline): a prior for `repair`.")
+@click.option("--damage-mix", default=0.0, show_default=True, type=click.FloatRange(0, 1),
+              help="Of the damaged images, the fraction given a second damage on top "
+              "(one of those or specks of dust): erasure with noise, blur with dust.")
 @click.option("--precision", type=click.Choice(["auto", "fp32", "bf16"]), default=None,
               help="The network's arithmetic: bf16 autocast (fp32 weights, optimizer and "
                    "loss), fp32, or auto (the default): bf16 on a CPU with AMX or a GPU "
@@ -85,7 +88,8 @@ def _given_on_command_line(given: dict, renames: dict) -> dict:
 def train(data, out, steps, batch, lr, loss, no_surface, no_alignment, templates, ckpt_every,
           val_every, val_samples, width, seed, device, threads, coords, pool, template_hold,
           template_decay, time_limit, resume, align_region, lr_schedule, no_classifier,
-          damage, precision, compile_, distill, distill_weight, condition, blocks, passes):
+          damage, damage_mix, precision, compile_, distill, distill_weight, condition, blocks,
+          passes):
     """Train the predictor (also under torchrun --nproc_per_node=N)."""
     from glyphvec.model.checkpoint import resumed_settings
     from glyphvec.model.network import ModelConfig
@@ -109,7 +113,8 @@ def train(data, out, steps, batch, lr, loss, no_surface, no_alignment, templates
                   val_samples=val_samples, seed=seed, device=device, threads=threads,
                   time_limit_min=time_limit, template_hold=template_hold,
                   template_decay=template_decay, align_region=align_region,
-                  lr_schedule=lr_schedule, damage=damage, compile=compile_, distill=distill,
+                  lr_schedule=lr_schedule, damage=damage, damage_mix=damage_mix,
+                  compile=compile_, distill=distill,
                   distill_weight=distill_weight)
     if precision:
         fields["precision"] = precision

@@ -3,7 +3,9 @@
 The predictor can be trained with ``glyphvec train --damage P``: a fraction P of the input
 rasters get one of these (the target distance field stays the clean outline's), so that
 the network learns to put curves where the letter is, not where the damaged ink is. That
-is the prior ``glyphvec repair`` relies on.
+is the prior ``glyphvec repair`` relies on.  ``--damage-mix Q`` gives a fraction Q of the
+damaged images a second damage on top (noise on an erasure, dust on a blur), as real
+scans and the combined corruptions of ``bench/repair.py --combined`` have.
 """
 from __future__ import annotations
 
@@ -15,6 +17,8 @@ from glyphvec.geometry.blur import gaussian
 
 #: the kinds of damage, picked uniformly for a damaged image
 KINDS = ("erase", "cut", "noise", "blur")
+#: the kinds a second damage is picked from (``damage(..., mix=Q)``): those and specks
+SECOND = KINDS + ("specks",)
 
 
 def _uniform(lo, hi, n, gen):
@@ -73,22 +77,50 @@ def blur(x: torch.Tensor, gen: torch.Generator, lo: float = 0.004,
     return gaussian(x[:, 0], sigma, int(math.ceil(3 * hi * W)))[:, None]
 
 
-_FUNCS = {"erase": erase_blobs, "cut": cut_bands, "noise": salt_and_pepper, "blur": blur}
+def specks(x: torch.Tensor, gen: torch.Generator, n: int = 30, lo: int = 1,
+           hi: int = 3) -> torch.Tensor:
+    """``n`` squares of ink, ``lo``–``hi`` px a side, anywhere on the canvas (dust)."""
+    B, _, H, W = x.shape
+    y0 = torch.randint(0, H - hi, (B, n), generator=gen)
+    x0 = torch.randint(0, W - hi, (B, n), generator=gen)
+    side = torch.randint(lo, hi + 1, (B, n), generator=gen)
+    ink = torch.zeros(B, H, W, dtype=torch.bool)
+    b = torch.arange(B)[:, None].expand(B, n)
+    for dy in range(hi):  # the squares pixel by pixel of the largest side: hi² index writes
+        for dx in range(hi):
+            m = (dy < side) & (dx < side)
+            ink[b[m], y0[m] + dy, x0[m] + dx] = True
+    return x.masked_fill(ink[:, None], 1.0)
 
 
-def damage(x: torch.Tensor, gen: torch.Generator, p: float) -> torch.Tensor:
+_FUNCS = {"erase": erase_blobs, "cut": cut_bands, "noise": salt_and_pepper, "blur": blur,
+          "specks": specks}
+
+
+def _one_of(x, gen, kinds, sel):
+    """Each image where ``sel`` holds gets one of ``kinds`` (picked uniformly)."""
+    kind = torch.randint(len(kinds), (x.shape[0],), generator=gen)
+    out = x
+    for k, name in enumerate(kinds):
+        # every function draws its random numbers for the whole batch, so the stream does
+        # not depend on which images were picked (resume stays exact either way)
+        y = _FUNCS[name](x, gen)
+        out = torch.where((sel & (kind == k))[:, None, None, None], y, out)
+    return out
+
+
+def damage(x: torch.Tensor, gen: torch.Generator, p: float, mix: float = 0.0) -> torch.Tensor:
     """Each image of ``x`` (B, 1, H, W) in [0, 1] gets, with probability ``p``, one kind of
-    :data:`KINDS` (picked uniformly); the others are returned unchanged."""
+    :data:`KINDS` (picked uniformly); the others are returned unchanged.  With ``mix`` > 0
+    a damaged image gets, with probability ``mix``, a second one of :data:`SECOND` on top
+    (an erasure with noise, a blur with dust: what scans do); ``mix`` 0 draws the same
+    random numbers as before it existed."""
     if p <= 0:
         return x
     B = x.shape[0]
     hit = torch.rand(B, generator=gen) < p
-    kind = torch.randint(len(KINDS), (B,), generator=gen)
-    out = x
-    for k, name in enumerate(KINDS):
-        sel = hit & (kind == k)
-        # every function draws its random numbers for the whole batch, so the stream does
-        # not depend on which images were picked (resume stays exact either way)
-        y = _FUNCS[name](x, gen)
-        out = torch.where(sel[:, None, None, None], y, out)
+    out = _one_of(x, gen, KINDS, hit)
+    if mix > 0:
+        again = hit & (torch.rand(B, generator=gen) < mix)
+        out = _one_of(out.clamp(0, 1), gen, SECOND, again)
     return out.clamp(0, 1)

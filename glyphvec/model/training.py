@@ -59,6 +59,7 @@ class TrainConfig:
     time_limit_min: float = 0.0  # stop (with a checkpoint) after this many minutes; 0: none
     lr_schedule: str = "constant"  # "constant" (the paper) or "cosine" (to lr/20 at `steps`)
     damage: float = 0.0  # fraction of input rasters damaged (augment.damage); target stays clean
+    damage_mix: float = 0.0  # of those, the fraction given a second damage on top
     # the network's arithmetic: "fp32", or "bf16" (autocast of the network's forward and
     # backward, channels-last tensors: bf16 matrix tiles (AMX) on a CPU that has them; the
     # weights, the optimizer and the loss stay fp32), or "auto": bf16 where it is measured
@@ -180,7 +181,7 @@ def make_train_step(cfg: TrainConfig, net, opt, batches, grid, res: int, device,
         b = batches.next()
         if cfg.damage > 0:  # seeded by the step: a resumed run damages the same way
             gen = torch.Generator().manual_seed(mix_seed(cfg.seed, step) * world + rank)
-            b["image"] = damage(b["image"], gen, cfg.damage)
+            b["image"] = damage(b["image"], gen, cfg.damage, cfg.damage_mix)
         b = {k: v.to(device) for k, v in b.items()}
         out = forward(net, b["image"], b["letter"], cfg.precision)
         loss, terms = compute_loss(out, b, cfg, step, grid, res)
