@@ -1,7 +1,9 @@
 """Training speed on this machine: glyphs per second of a whole training step (a batch from
 the dataset, the network, the loss, the optimizer: `glyphvec.model.training.make_train_step`,
-exactly what `glyphvec train` runs) of the shipped configuration (the default model, batch
-32, the distance-field surface loss without the alignment term, as docs/model-card.md),
+exactly what `glyphvec train` runs) of the shipped configuration (the network of the
+default model as its metadata gives it, with the `conv4` classifier that trains beside the
+predictor; batch 32, the distance-field surface loss without the alignment term, as
+docs/model-card.md),
 for fp32 eager, bf16 (autocast + channels-last) eager, and both compiled, in one run,
 each after warm-up.
 
@@ -50,7 +52,7 @@ def dataset(path: str | None) -> Path:
 
 #: the model options measured as issue 19's levers (docs/training.md), by label
 LEVERS = {
-    "shipped configuration": {},
+    "one-hot (ModelConfig's defaults; the default model until 2026-12-17)": {},
     "(b) --pool keypoints": {"pool": "keypoints"},
     "(c) --condition film": {"condition": "film"},
     "(e) --width 48,96,192,256 --blocks 1,2,2,1": {"widths": (48, 96, 192, 256),
@@ -60,6 +62,24 @@ LEVERS = {
                                         "blocks": (1, 2, 2, 1)},
     "(d) --passes 2": {"passes": 2},
 }
+
+
+def shipped_options() -> dict:
+    """The shipped predictor's network options, from the default model's metadata; the
+    classifier is the `conv4` one that trains beside it (the shipped file's own is trained
+    alone, by `glyphvec train-classifier`)."""
+    import dataclasses
+
+    from safetensors import safe_open
+
+    from glyphvec.apps.predict import DEFAULT_MODEL
+    with safe_open(str(DEFAULT_MODEL), framework="np") as f:
+        cfg = ModelConfig.from_json(f.metadata()["config"])
+    d = dataclasses.asdict(cfg)
+    del d["alphabet"]
+    d.update(classifier=True, classifier_arch="conv4",
+             widths=tuple(d["widths"]), blocks=tuple(d["blocks"]))
+    return d
 
 
 def measure(data: GlyphData, precision: str, compiled: bool, steps: int, warm: int,
@@ -108,10 +128,11 @@ def main() -> None:
             print(f"| {label} | {1000 * 32 / gps:.0f} |")
         return
     rows = []
+    shipped = shipped_options()
     for compiled in (False,) if args.no_compile else (False, True):
         for precision in ("fp32", "bf16"):
             gps = measure(data, precision, compiled, args.steps,
-                          args.warm + (2 if compiled else 0))
+                          args.warm + (2 if compiled else 0), shipped)
             rows.append({"precision": precision, "compiled": compiled,
                          "glyphs_per_s": round(gps, 1)})
     if args.json:
