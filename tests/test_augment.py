@@ -85,10 +85,25 @@ def test_specks_add_small_squares_of_ink_and_remove_none():
     assert torch.all(added >= 10) and torch.all(added <= 30 * 9), added
 
 
+def _damage_before_the_mix(x, gen, p):
+    """``augment.damage`` as it was before ``mix`` existed (runs trained then resume with
+    the same random numbers only if mix 0 still draws exactly these)."""
+    B = x.shape[0]
+    hit = torch.rand(B, generator=gen) < p
+    kind = torch.randint(len(augment.KINDS), (B,), generator=gen)
+    out = x
+    for k, f in enumerate((augment.erase_blobs, augment.cut_bands, augment.salt_and_pepper,
+                           augment.blur)):
+        out = torch.where((hit & (kind == k))[:, None, None, None], f(x, gen), out)
+    return out.clamp(0, 1)
+
+
 def test_damage_mix_puts_a_second_damage_on_the_first():
     x = _letters(B=64)
     one = augment.damage(x, _gen(5), 1.0)
-    assert torch.equal(augment.damage(x, _gen(5), 1.0, mix=0.0), one)  # the old stream
+    for p in (0.5, 1.0):  # mix 0 (the default) is the stream of before
+        assert torch.equal(augment.damage(x, _gen(7), p, mix=0.0),
+                           _damage_before_the_mix(x, _gen(7), p))
     both = augment.damage(x, _gen(5), 1.0, mix=1.0)
     # every image damaged twice: unlike one damage and unlike the clean image
     assert (both != one).flatten(1).any(1).all()
