@@ -168,3 +168,25 @@ def test_mix_and_grid(fonts_dir, tiny_model, tmp_path):
     r = run("mix", "--style", box, "--structure", cff, "--letter", "A", "-o", out,
             "--model", tiny_model)
     assert r.exit_code == 1 and "--force" in r.output
+
+
+def test_an_index_of_another_model_is_warned_about_and_not_added_to(index, fonts_dir,
+                                                                    tiny_model, tmp_path):
+    """The index holds the tiny model's curves: a query with the default model is answered
+    with a warning naming both; adding faces with it is refused, the file left alone."""
+    q = fonts_dir / "Quad-Regular.ttf"
+    same = run("neighbors", f"{q}:D", "--index", index, "--model", tiny_model)
+    assert same.exit_code == 0 and "warning" not in same.output
+    r = run("neighbors", f"{q}:D", "--index", index)  # the default model
+    assert r.exit_code == 0, r.output
+    warn = [ln for ln in r.stderr.splitlines() if "warning" in ln]
+    assert len(warn) == 1 and str(index) in warn[0] and tiny_model.name in warn[0]
+    assert "default.safetensors" in warn[0] and "--model" in warn[0]
+    copy = tmp_path / "other.gvidx"
+    copy.write_bytes(index.read_bytes())
+    before = copy.read_bytes()
+    r = run("index", fonts_dir, "-o", copy, "--add")
+    assert r.exit_code == 1 and "Traceback" not in r.output
+    line = r.output.strip().splitlines()[-1]
+    assert str(copy) in line and tiny_model.name in line and "--model" in line
+    assert copy.read_bytes() == before and not copy.with_name("other.gvidx.partial").exists()

@@ -52,6 +52,19 @@ class Library:
         self.flush()
         return len(self.letter)
 
+    def other_model(self, pred) -> str | None:
+        """None when the index was made with ``pred``'s model file (or records none, as
+        indexes from before the record); else what differs, for a message.  An index's
+        vectors are one model's curves: a query or new faces from another model (a new
+        default model, say) are not comparable with them."""
+        want = self.model.get("sha256")
+        have = pred.identity()
+        if not want or want == have["model_sha256"]:
+            return None
+        name = Path(self.model.get("path", "?")).name
+        return (f"built with the model {name} (sha256 {want[:12]}), not with "
+                f"{have['model']} ({have['model_sha256'][:12]})")
+
     # -- building ----------------------------------------------------------------------
     def face_keys(self) -> set:
         """(file, face index, size, mtime) of every indexed face: what ``build`` skips."""
@@ -213,6 +226,10 @@ def build_index(paths, out: Path, model=None, device="auto", letters=None, add=F
     from glyphvec.apps.predict import Predictor
     from glyphvec.apps.workers import map_inputs
     pred = Predictor(model, device)
+    other = lib.other_model(pred)
+    if other:  # before any work: the file on disk stays as it was
+        raise GlyphvecError(f"{other}: add with --model naming that model, or build a new "
+                            "index", partial if partial.exists() else out)
     lib.model = lib.model or {"path": str(mpath), "sha256": pred.identity()["model_sha256"]}
     dim = 4 * pred.model.cfg.max_curves
     results = map_inputs(_wface, items, pred, model, device, letters, jobs)

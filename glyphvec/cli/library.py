@@ -44,6 +44,14 @@ def index_cmd(inputs, out, add, force, letters, model, device, jobs):
         f"({r['total']} glyphs in all)" + (f"; {len(r['failed'])} failed" if r["failed"] else ""))
 
 
+def _warn_other_model(lib, pred, index_path) -> None:
+    """A warning when the index holds another model's curves than the query's."""
+    other = lib.other_model(pred)
+    if other:
+        log(f"glyphvec: warning: {index_path}: {other}; distances compare two models' "
+            "curves: pass --model naming that model, or build a new index")
+
+
 @click.command()
 @click.argument("query")
 @click.option("--index", "index_path", required=True, type=click.Path(path_type=Path))
@@ -61,6 +69,7 @@ def neighbors(query, index_path, k, letter, model, as_json, out):
     from glyphvec.apps.predict import Predictor
     lib = Library.load(index_path)
     pred = Predictor(model)
+    _warn_other_model(lib, pred, index_path)
     q = load_query(pred, query, letter, log=log)
     cs = curves_of(pred, q)
     hits = lib.search(q.char, cs.points, k)
@@ -129,6 +138,7 @@ def interpolate(a, b, index_path, steps, letter, model, out, force):
     check_out_dir(out)
     lib = Library.load(index_path)
     pred = Predictor(model)
+    _warn_other_model(lib, pred, index_path)
     qa, qb = load_query(pred, a, letter, log=log), load_query(pred, b, letter, log=log)
     ta, tb = pred.topologies[qa.char], pred.topologies[qb.char]
     if ta != tb:
@@ -224,7 +234,9 @@ def explore(index_path, port, host, model):
     from glyphvec.apps.library import Library
     from glyphvec.apps.predict import Predictor
     lib = Library.load(index_path)
-    srv = serve(lib, Predictor(model), host, port)
+    pred = Predictor(model)
+    _warn_other_model(lib, pred, index_path)
+    srv = serve(lib, pred, host, port)
     h, p = srv.server_address[:2]
     click.echo(f"glyphvec explore: http://{h}:{p}/  (Ctrl-C to stop)", err=True)
     try:
