@@ -78,7 +78,7 @@ def produce(work: Path) -> dict[str, str]:
 
 
 #: outputs whose bytes follow the CPU's vector unit: repair's come out differently on AVX2
-#: and AVX-512 machines (with the shipped model, 35 of the 38 files made on an AVX-512
+#: and AVX-512 machines (with the step-50,000 model, 35 of the 38 files made on an AVX-512
 #: machine came out the same on an AVX2 one; these three did not; where in repair's float
 #: arithmetic they part is not traced). Their digests are kept per torch CPU capability
 #: ("<digest>  <path>  cpu=AVX2").
