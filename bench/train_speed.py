@@ -70,15 +70,11 @@ def shipped_options() -> dict:
     alone, by `glyphvec train-classifier`)."""
     import dataclasses
 
-    from safetensors import safe_open
-
     from glyphvec.apps.predict import DEFAULT_MODEL
-    with safe_open(str(DEFAULT_MODEL), framework="np") as f:
-        cfg = ModelConfig.from_json(f.metadata()["config"])
-    d = dataclasses.asdict(cfg)
+    from glyphvec.model.network import load_weights
+    d = dataclasses.asdict(load_weights(DEFAULT_MODEL).cfg)
     del d["alphabet"]
-    d.update(classifier=True, classifier_arch="conv4",
-             widths=tuple(d["widths"]), blocks=tuple(d["blocks"]))
+    d.update(classifier=True, classifier_arch="conv4")
     return d
 
 

@@ -220,8 +220,6 @@ def build_index(paths, out: Path, model=None, device="auto", letters=None, add=F
         for fi in range(n):
             if (str(f), fi, int(st.st_size), round(st.st_mtime, 3)) not in done:
                 items.append((f, fi, st.st_size, st.st_mtime))
-    if on_total:  # how many faces are left to do, for a progress bar with an ETA
-        on_total(len(items))
     mpath = Path(model) if model else DEFAULT_MODEL
     from glyphvec.apps.predict import Predictor
     from glyphvec.apps.workers import map_inputs
@@ -231,6 +229,8 @@ def build_index(paths, out: Path, model=None, device="auto", letters=None, add=F
         raise GlyphvecError(f"{other}: add with --model naming that model, or build a new "
                             "index", partial if partial.exists() else out)
     lib.model = lib.model or {"path": str(mpath), "sha256": pred.identity()["model_sha256"]}
+    if on_total:  # how many faces are left to do, for a progress bar with an ETA (drawn
+        on_total(len(items))  # after the check above, so that its error has a line of its own)
     dim = 4 * pred.model.cfg.max_curves
     results = map_inputs(_wface, items, pred, model, device, letters, jobs)
     n_glyphs = 0
