@@ -430,3 +430,42 @@ def test_film_keypoint_runs_resume_exactly_and_bad_blocks_are_refused(tiny_data,
     bad = tmp_path / "bad"
     r = _train(tiny_data, bad, 2, "--blocks", "1,1,1")
     assert r.exit_code == 2 and "--blocks" in r.output and not bad.exists()
+
+
+def test_recipe_shipped_trains_the_shipped_network_and_typed_options_win(tiny_data, tmp_path):
+    """`--recipe shipped` gives a new run the shipped model's network and training settings;
+    an option typed beside it wins; the paper's defaults stay the default; a run that exists
+    is not set up again by --resume --recipe."""
+    from safetensors import safe_open
+    from glyphvec.apps.predict import DEFAULT_MODEL
+    with safe_open(str(DEFAULT_MODEL), framework="pt") as f:
+        shipped = json.loads(f.metadata()["config"])
+    common = ("--batch", 4, "--ckpt-every", 100, "--val-every", 100, "--val-samples", 4)
+    a = tmp_path / "a"
+    r = run("-q", "train", "--data", tiny_data, "--out", a, "--steps", 1, "--recipe", "shipped",
+            *common)
+    assert r.exit_code == 0, r.output
+    cfg = json.loads((a / "config.json").read_text())
+    for k in ("condition", "widths", "blocks", "pool", "stem", "hidden", "embed", "templates"):
+        assert cfg["model"][k] == shipped[k], k
+    assert (cfg["lr"], cfg["lr_schedule"], cfg["alignment"], cfg["template_hold"],
+            cfg["template_decay"], cfg["damage"], cfg["damage_mix"]) == \
+        (3e-4, "cosine", False, 100, 100, 0.5, 0.5)
+    b = tmp_path / "b"
+    r = run("-q", "train", "--data", tiny_data, "--out", b, "--steps", 1, "--recipe", "shipped",
+            "--width", "8,16", "--lr", "0.001", "--damage", 0, *common)
+    assert r.exit_code == 0, r.output
+    cfg = json.loads((b / "config.json").read_text())
+    assert (cfg["model"]["widths"], cfg["model"]["blocks"], cfg["model"]["condition"]) == \
+        ([8, 16], [1, 1], "film")
+    assert (cfg["lr"], cfg["damage"], cfg["lr_schedule"]) == (0.001, 0, "cosine")
+    c = tmp_path / "c"
+    assert _train(tiny_data, c, 1).exit_code == 0
+    cfg = json.loads((c / "config.json").read_text())
+    assert (cfg["model"]["condition"], cfg["alignment"], cfg["lr_schedule"], cfg["damage"]) \
+        == ("onehot", True, "constant", 0)
+    before = (b / "log.csv").read_bytes()
+    r = run("-q", "train", "--data", tiny_data, "--out", b, "--steps", 3, "--resume",
+            "--recipe", "shipped")
+    assert r.exit_code == 2 and "--recipe" in r.output
+    assert (b / "log.csv").read_bytes() == before

@@ -24,6 +24,13 @@ def _given_on_command_line(given: dict, renames: dict) -> dict:
     return out
 
 
+def _typed_options() -> set:
+    """Names of the current command's options that were typed on its command line."""
+    from click.core import ParameterSource
+    ctx = click.get_current_context()
+    return {n for n in ctx.params if ctx.get_parameter_source(n) == ParameterSource.COMMANDLINE}
+
+
 @click.command()
 @click.option("--data", required=True, type=click.Path(path_type=Path))
 @click.option("--out", required=True, type=click.Path(path_type=Path))
@@ -83,19 +90,33 @@ def _given_on_command_line(given: dict, renames: dict) -> dict:
               help="torch.compile the network (a one-off compile, ~40 s here); a resumed "
                    "run keeps its choice unless one of these is given.")
 @click.option("--time-limit", default=0.0, help="Stop with a checkpoint after N minutes.")
+@click.option("--recipe", type=click.Choice(["paper", "shipped"]), default="paper",
+              show_default=True, help="Defaults of a new run: the paper's, or those the "
+              "shipped model was trained with (FiLM, stages 48-224, cosine lr 3e-4, no "
+              "alignment, damaged inputs; docs/model-card.md). Options given still win.")
 @click.option("--resume", is_flag=True, help="Continue the run in --out.")
 @handle_errors
 def train(data, out, steps, batch, lr, loss, no_surface, no_alignment, templates, ckpt_every,
           val_every, val_samples, width, seed, device, threads, coords, pool, template_hold,
           template_decay, time_limit, resume, align_region, lr_schedule, no_classifier,
           damage, damage_mix, precision, compile_, distill, distill_weight, condition, blocks,
-          passes):
+          passes, recipe):
     """Train the predictor (also under torchrun --nproc_per_node=N)."""
     from glyphvec.model.checkpoint import resumed_settings
     from glyphvec.model.network import ModelConfig
-    from glyphvec.model.training import TrainConfig, train as run_train
+    from glyphvec.model.training import SHIPPED_RECIPE, TrainConfig, train as run_train
+    given = _typed_options()
+    if recipe != "paper" and resume and (out / "config.json").exists():
+        raise click.UsageError("--recipe sets up a new run; --resume continues with the "
+                               "run's own settings (give the options to change instead)")
     mc = ModelConfig(templates=templates, coords=coords, pool=pool, condition=condition,
                      passes=passes, classifier=not no_classifier)
+    if recipe == "shipped":
+        m = SHIPPED_RECIPE["model"]
+        if "condition" not in given:
+            mc.condition = m["condition"]
+        if "width" not in given and "blocks" not in given:
+            mc.widths, mc.blocks = tuple(m["widths"]), tuple(m["blocks"])
     try:
         if width:
             mc.widths = tuple(int(w) for w in width.split(","))
@@ -118,6 +139,10 @@ def train(data, out, steps, batch, lr, loss, no_surface, no_alignment, templates
                   distill_weight=distill_weight)
     if precision:
         fields["precision"] = precision
+    if recipe == "shipped":
+        option = {"alignment": "no_alignment"}  # field -> its option, where they differ
+        fields.update({k: v for k, v in SHIPPED_RECIPE["train"].items()
+                       if option.get(k, k) not in given})
     cfg = TrainConfig(data=str(data), out=str(out), model=mc, **fields)
     if resume and (out / "config.json").exists():
         # the run's own settings, except what this command line says explicitly (e.g. more

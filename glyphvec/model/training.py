@@ -81,6 +81,17 @@ class TrainConfig:
         return d
 
 
+# The settings the shipped predictor was trained with (runs/film-v2/config.json at its last
+# stretch; docs/model-card.md), for `glyphvec train --recipe shipped`: training fields, then
+# the model's.  The run itself changed --steps and --damage on its way (warm restarts), so a
+# single run with these settings is the recipe, not a copy of the shipped run.
+SHIPPED_RECIPE = {
+    "train": dict(lr=3e-4, lr_schedule="cosine", alignment=False, template_hold=100,
+                  template_decay=100.0, damage=0.5, damage_mix=0.5),
+    "model": dict(condition="film", widths=(48, 96, 160, 224), blocks=(1, 2, 2, 1)),
+}
+
+
 def lr_at(cfg: TrainConfig, step: int) -> float:
     """Learning rate at ``step``: constant, or cosine from ``lr`` down to ``lr/20``."""
     if cfg.lr_schedule == "constant":
