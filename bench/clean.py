@@ -25,6 +25,7 @@ from glyphvec.apps.refine import refined  # noqa: E402
 from glyphvec.apps.vectorize import written_outline  # noqa: E402
 from glyphvec.constants import RES  # noqa: E402
 from glyphvec.geometry.fitting import sample_contour  # noqa: E402
+from glyphvec.apps.evaluate import as_written  # noqa: E402
 from glyphvec.geometry.metrics import chamfer_px, iou  # noqa: E402
 from glyphvec.geometry.structure import problems  # noqa: E402
 from glyphvec.inputs.canvas import sample_letters  # noqa: E402
@@ -76,7 +77,7 @@ def main() -> None:
                 a["hit"] += h
                 a["corners"] += c
                 a["ch"].append(chamfer_px(s.outline, cs.outline()))
-                a["iou"].append(iou(s.outline, cs.outline()))
+                a["iou"].append(iou(s.outline, as_written(cs.outline())))
         print(f"{f.name}: done", file=sys.stderr)
     lines = [f"{len(args.fonts)} faces, {acc['network']['n']} glyphs; adaptive: --max-error "
              f"{args.max_error}", "",

@@ -246,3 +246,31 @@ def test_font_files_out_pass_ots_render_like_the_ufo_and_are_reproducible(
     r = run("vectorize", quad_font, "-o", tmp_path / "bad", "--model", tiny_model,
             "--format", "svg,pdf")
     assert r.exit_code == 2 and "pdf" in r.output
+
+
+def test_eval_scores_the_outline_as_written(quad_font, tiny_model, monkeypatch):
+    """IoU is taken of the nonzero fill of what vectorize writes: a hollow letter's loops
+    that refinement left running one way (a ring drawn as two discs, a double ring as four)
+    score as the turned contours of the file, not as the filled discs they would give
+    unturned; and eval passes every predicted outline through that turning."""
+    from conftest import draw_circle_quads
+    from glyphvec.apps import evaluate as ev
+    from glyphvec.geometry.metrics import iou
+    from glyphvec.geometry.outline import QuadSegmentPen
+
+    def rings(radii, turn):
+        pen = QuadSegmentPen()
+        for k, r in enumerate(radii):
+            draw_circle_quads(pen, 0.5, 0.5, r, ccw=(k % 2 == 0) or not turn)
+        return pen.outline()
+    for radii in ([0.4, 0.2], [0.4, 0.32, 0.24, 0.16]):
+        truth, one_way = rings(radii, True), rings(radii, False)
+        assert iou(truth, one_way) < 0.8
+        assert iou(truth, ev.as_written(one_way)) > 0.99
+        assert iou(truth, ev.as_written(truth)) > 0.99
+    seen = []
+    real = ev.as_written
+    monkeypatch.setattr(ev, "as_written", lambda o: seen.append(o) or real(o))
+    r = ev.evaluate([(quad_font, 0, {}, "")], model=tiny_model, letters="DO", log=lambda m: None,
+                    refine_steps=0)
+    assert len(seen) == r["mean"]["glyphs"] > 0

@@ -28,6 +28,15 @@ def _ufo_outlines(path: Path) -> dict[str, object]:
     return out
 
 
+def as_written(outline):
+    """A predicted outline as ``vectorize`` writes it: each contour turned by its nesting
+    (:func:`glyphvec.output.export.orient`), so that the nonzero fill IoU is taken of is
+    the file's.  Refinement may add a loop (a hollow letter's inner line) running the same
+    way as the loop around it; unturned, it would fill what the file leaves empty."""
+    from glyphvec.output.export import orient
+    return orient(outline, y_up=False)  # the canvas is y-down; the fill is the same
+
+
 def evaluate(items, model=None, against=None, letters=None, device="auto", log=print,
              refine_steps: int | None = None, max_error: float | None = None) -> dict:
     """``items``: (path, face index, location, class).  Returns per-glyph/font/mean scores."""
@@ -71,7 +80,7 @@ def evaluate(items, model=None, against=None, letters=None, device="auto", log=p
             curves = refined(curves, [s.outline for s in samples], refine_steps, max_error,
                              network_only=True)
             t_refine += time.perf_counter() - t0
-            outs = [cs.outline("canvas") for cs in curves]
+            outs = [as_written(cs.outline("canvas")) for cs in curves]
             n_curves += sum(cs.topology.n_curves for cs in curves)
         else:
             outs = []
