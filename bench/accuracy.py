@@ -28,6 +28,7 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 from glyphvec.inputs.fonts import FontSource  # noqa: E402
+from glyphvec.apps.evaluate import as_written  # noqa: E402
 from glyphvec.geometry.metrics import score  # noqa: E402
 from glyphvec.geometry.outline import QuadSegmentPen  # noqa: E402
 from glyphvec.inputs.canvas import sample_glyph  # noqa: E402
@@ -135,7 +136,7 @@ def main():
             runs[f"adaptive {t:g} px"] = (ad, t_net + time.perf_counter() - t0)
         for m, (curves, secs) in runs.items():
             for s, cs in zip(S, curves):
-                sc = score(s.outline, cs.outline())
+                sc = score(s.outline, as_written(cs.outline()))
                 acc[m]["chamfer"].append(sc["chamfer_px"])
                 acc[m]["iou"].append(sc["iou"])
                 acc[m]["segs"].append(cs.topology.n_curves)
