@@ -15,6 +15,7 @@ network alone, and potrace on the thresholded raster.
 """
 from __future__ import annotations
 
+import json
 import sys
 import tempfile
 import time
@@ -160,6 +161,9 @@ def main():
     ap.add_argument("--gap-radius", type=float, default=None,
                     help="trace.GAP_RADIUS_PX (px at 128²; 1000: never fill from the prior)")
     ap.add_argument("--gap-grow", type=float, default=None, help="trace.GAP_GROW_PX")
+    ap.add_argument("--json", default=None,
+                    help="also write every glyph's errors: face, letter, condition, px of "
+                         "each method (to find the glyphs behind a mean)")
     ap.add_argument("--combined", action="store_true",
                     help="the combined corruptions and the synthetic scans instead "
                          "(salt-pepper, erase+salt-pepper, blur+specks, cut+noise, scan)")
@@ -182,6 +186,7 @@ def main():
     t0 = time.time()
     items = faces_from(args)
     shown = []  # (kind, char, damaged raster, repaired curves) of the first face
+    rows = []  # one per glyph and condition, for --json
     for n, (path, fi, loc) in enumerate(items):
         try:
             src = FontSource(path, fi, loc)
@@ -199,7 +204,7 @@ def main():
             if not shown or shown[0][4] == n:
                 shown += [(kind, s.char, r, cs, n) for s, r, cs in zip(S, R, rep)
                           if s.char in args.sheet_letters]
-            for t, r, cs, cs0 in zip(truths, R, rep, net):
+            for s, t, r, cs, cs0 in zip(S, truths, R, rep, net):
                 err[("glyphvec repair", kind)].append(score(t, cs.outline())["chamfer_px"])
                 clean[kind].append(not problems(cs.outline()))
                 err[("glyphvec network only", kind)].append(
@@ -207,6 +212,9 @@ def main():
                 o, _ = potrace_outline(r, 1, tmp)
                 err[("potrace", kind)].append(score(t, o)["chamfer_px"]
                                               if o.contours else float("nan"))
+                rows.append({"face": path.name, "letter": s.char, "condition": kind,
+                             **{m: None if np.isnan(err[(m, kind)][-1]) else err[(m, kind)][-1]
+                                for m in methods}})
         print(f"[{n + 1}/{len(items)}] {path.name}", file=sys.stderr)
     cmd = "python bench/repair.py " + " ".join(sys.argv[1:])
     lines = ["# Repair: damaged glyph images", "", f"Command: `{cmd}`", "",
@@ -225,6 +233,8 @@ def main():
     lines.append("| glyphvec repair: clean outlines | " + " | ".join(
         f"{100 * np.mean(clean[k]):.1f} %" for k in kinds) + " | |")
     Path(args.out).write_text("\n".join(lines) + "\n")
+    if args.json:
+        Path(args.json).write_text(json.dumps(rows, indent=0) + "\n")
     if args.sheet and shown:
         sheet(shown, Path(args.sheet), f"{items[shown[0][4]][0].name}")
     print("\n".join(lines))
