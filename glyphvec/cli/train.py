@@ -10,25 +10,19 @@ from glyphvec.cli.common import Ctx, handle_errors, log
 
 
 # -- train -------------------------------------------------------------------------------
-def _given_on_command_line(given: dict, renames: dict) -> dict:
-    """The entries of ``given`` (config field → value) whose option was typed on this command
-    line (``renames``: option name → field name where they differ), for --resume: a run
-    keeps its own settings except those."""
-    from click.core import ParameterSource
-    ctx = click.get_current_context()
-    out = {}
-    for name in ctx.params:
-        key = renames.get(name, name)
-        if key in given and ctx.get_parameter_source(name) == ParameterSource.COMMANDLINE:
-            out[key] = given[key]
-    return out
-
-
 def _typed_options() -> set:
     """Names of the current command's options that were typed on its command line."""
     from click.core import ParameterSource
     ctx = click.get_current_context()
     return {n for n in ctx.params if ctx.get_parameter_source(n) == ParameterSource.COMMANDLINE}
+
+
+def _given_on_command_line(given: dict, renames: dict) -> dict:
+    """The entries of ``given`` (config field → value) whose option was typed on this command
+    line (``renames``: option name → field name where they differ), for --resume: a run
+    keeps its own settings except those."""
+    keys = {renames.get(n, n) for n in _typed_options()}
+    return {k: v for k, v in given.items() if k in keys}
 
 
 @click.command()
