@@ -263,3 +263,64 @@ def test_the_passes_before_the_last_refine_a_share_of_the_steps(monkeypatch):
     steps.clear()
     apps.repair_batch(Prior(), [img], [t], ["D"], steps=8, passes=1)
     assert steps == [8]
+
+
+def test_specks_away_from_the_glyph_are_not_fitted_as_loops_of_their_own():
+    """A raster with 3 × 3 px specks (bench/repair.py's blur+specks): each is larger than
+    the target's speck filter, so before the specks were told from the glyph as an image's
+    are (`glyph_ink`), a prediction that still crossed itself after refinement was fitted
+    to the target by correspondence with every speck a loop (Lato's I: 11 loops, 11 px)."""
+    from glyphvec.apps.repair import REPAIR_SPECK_PX2, repair_batch
+    from glyphvec.constants import RES
+    from glyphvec.geometry.curves import CurveSet, Topology
+    from glyphvec.geometry.frame import Transform
+    from glyphvec.geometry.metrics import score
+    from glyphvec.geometry.outline import Outline
+    from glyphvec.geometry.trace import blur_target, iso_outline
+    x0, x1, y0, y1 = 50, 66, 20, 108
+    t = Transform(1 / 128, 1 / 128, 0, 0)
+
+    def ring(corners):
+        r = np.array(corners, float) / 128
+        return CurveSet(np.stack([r, 0.5 * (r + np.roll(r, -1, 0))], 1), Topology((4,)),
+                        transform=t, character="I")
+    truth = ring([[x0, y0], [x1, y0], [x1, y1], [x0, y1]])
+    bow = ring([[x0, y0], [x1, y1], [x1, y0], [x0, y1]])  # a prior that crosses itself
+
+    class Prior:
+        def curves(self, rasters, chars, transforms):
+            return [CurveSet(bow.points.copy(), bow.topology, transform=t,
+                             character="I") for _ in rasters]
+    img = np.zeros((128, 128), np.uint8)
+    img[y0:y1, x0:x1] = 255
+    for y, x in ((10, 10), (100, 100), (30, 110), (115, 20), (64, 90)):
+        img[y:y + 3, x:x + 3] = 255
+    edge, level = blur_target(img.astype(np.float32) / 255)
+    assert len(iso_outline(edge, t, level, min_area=REPAIR_SPECK_PX2 / RES ** 2).contours) == 6
+    for given in (img, img.astype(np.float32) / 255):  # uint8 or ink in [0, 1]
+        out = repair_batch(Prior(), [given], [t], ["I"], steps=1, passes=1)[0]
+        assert len(out.loops()) == 1
+        assert score(Outline(truth.loops()), out.outline())["chamfer_px"] < 0.2
+
+
+def test_a_piece_an_erasure_cut_far_off_stays_while_specks_go():
+    """The raster is already the glyph's frame: a stem cut by an erasure wider than the
+    image reader's NEAR_SHARE keeps both pieces (dropping one sent Open Sans' U of
+    bench/repair.py's erase+salt-pepper to 23 px); specks of dust at any distance go."""
+    from glyphvec.apps.repair import _glyph_only
+    from glyphvec.inputs.images import NEAR_SHARE, glyph_ink
+    img = np.zeros((128, 128), np.uint8)
+    img[20:48, 50:70] = 255  # 28 rows above an erasure of 40 (> NEAR_SHARE of 88)
+    img[88:108, 50:70] = 255
+    assert 40 > NEAR_SHARE * 88
+    img[100:103, 100:103] = 255  # a 3 × 3 speck
+    img[5:6, 5:7] = 255
+    framed, _ = glyph_ink(img.astype(np.float32) / 255)  # the reader's rule drops a piece
+    assert framed[20:48].max() == 0 or framed[88:108].max() == 0
+    out = _glyph_only(img)
+    assert out.dtype == np.uint8
+    assert np.array_equal(out[20:48, 50:70], img[20:48, 50:70])
+    assert np.array_equal(out[88:108, 50:70], img[88:108, 50:70])
+    assert out[95:110, 95:110].max() == 0 and out[:10, :10].max() == 0
+    f = _glyph_only(img.astype(np.float32) / 255)
+    assert f.dtype == np.float32 and np.array_equal(np.rint(f * 255).astype(np.uint8), out)

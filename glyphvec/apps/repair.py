@@ -54,6 +54,12 @@ def repair_batch(pred, rasters, transforms, chars, fulls=None, steps: int = REPA
     from glyphvec.geometry.frame import Transform
     from glyphvec.geometry.raster import coverage_on
     from glyphvec.apps.refine import RefineConfig, refine
+    if fulls is None:
+        fulls = [None] * len(rasters)
+    # a raster given without its source image: its specks and dust told from the glyph as
+    # an image's are when it is read (`glyph_ink`), else refinement may fit each as a loop;
+    # the raster is already the glyph's frame, so a piece of it an erasure cut far off stays
+    rasters = [r if f is not None else _glyph_only(r) for r, f in zip(rasters, fulls)]
     # the prior sees a despeckled copy (salt-and-pepper noise misleads the network,
     # docs/repair.md); refinement fits the image itself
     seen = [despeckle(r) for r in rasters]
@@ -62,7 +68,7 @@ def repair_batch(pred, rasters, transforms, chars, fulls=None, steps: int = REPA
         return [straighten_folds(cs) for cs in curves]
     edges = []  # per glyph: the edge image, its level, its frame, its pixels per 128² pixel
     for k, (raster, transform) in enumerate(zip(rasters, transforms)):
-        full = fulls[k] if fulls is not None else None
+        full = fulls[k]
         if full is None:
             ink = np.asarray(raster, np.float32) / (
                 255.0 if np.asarray(raster).dtype == np.uint8 else 1.0)
@@ -109,6 +115,20 @@ def repair_batch(pred, rasters, transforms, chars, fulls=None, steps: int = REPA
                                           [target(k, curves[k]) for k in unclean])):
         curves[k] = cs
     return curves
+
+
+def _glyph_only(raster) -> np.ndarray:
+    """A raster (uint8, or ink in [0, 1]) with its specks cleared (ink components under
+    ``SPECK_SHARE`` of the glyph's, at any distance from it:
+    :func:`~glyphvec.inputs.images.glyph_ink`), in the type it came in."""
+    from glyphvec.inputs.images import glyph_ink
+    a = np.asarray(raster)
+    u8 = a.dtype == np.uint8
+    ink, _ = glyph_ink(a.astype(np.float32) / 255 if u8 else a.astype(np.float32),
+                       near=float("inf"))
+    if u8:
+        return np.clip(np.rint(ink * 255), 0, 255).astype(np.uint8)
+    return ink.astype(a.dtype, copy=False)
 
 
 def _filled(seen: np.ndarray, cs: CurveSet) -> np.ndarray:

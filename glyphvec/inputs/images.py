@@ -210,14 +210,15 @@ def normalise_ink(ink: np.ndarray, path=None) -> np.ndarray:
                    ).astype(np.float32)
 
 
-def glyph_ink(ink: np.ndarray, threshold: float = INK_THRESHOLD
+def glyph_ink(ink: np.ndarray, threshold: float = INK_THRESHOLD, near: float = NEAR_SHARE
               ) -> tuple[np.ndarray, list[dict]]:
     """The glyph's own ink and what was told from it (specks, dust, a scanner border, a
     stray glyph at the edge), by connected components of the ink (8-connected, at
     ``threshold``): the largest component that does not touch the image's border is the
     glyph (the largest of all when every one does); a component joins it when it is at
-    least ``SPECK_SHARE`` of its size and lies within ``NEAR_SHARE`` of the glyph's size of
-    the ink kept so far (one at the image's edge only if the glyph reaches the edge too).
+    least ``SPECK_SHARE`` of its size and lies within ``near`` (``NEAR_SHARE``) of the
+    glyph's size of the ink kept so far (one at the image's edge only if the glyph reaches
+    the edge too; ``near=inf``: at any distance, for ink already framed as one glyph).
     Returns the ink with the dropped components cleared (with a pixel around them, their
     anti-aliased rims) and pinholes in the glyph (enclosed background specks) filled, and,
     per dropped component, its box (image pixels) and size."""
@@ -255,7 +256,7 @@ def glyph_ink(ink: np.ndarray, threshold: float = INK_THRESHOLD
             big = sizes[i] >= SPECK_SHARE * sizes[main]
             if touches[i] and not touches[main] and gap > 1:
                 continue  # at the image's edge, apart from the glyph: a border, a neighbour
-            if big and gap <= NEAR_SHARE * span:
+            if big and gap <= near * span:
                 kept.add(int(i))
                 x0, y0, x1, y1 = min(x0, bx0), min(y0, by0), max(x1, bx1), max(y1, by1)
                 grew = True
