@@ -16,6 +16,7 @@ network alone, and potrace on the thresholded raster.
 from __future__ import annotations
 
 import json
+import os
 import sys
 import tempfile
 import time
@@ -168,6 +169,9 @@ def main():
                     help="the combined corruptions and the synthetic scans instead "
                          "(salt-pepper, erase+salt-pepper, blur+specks, cut+noise, scan)")
     args = ap.parse_args()
+    for f in (args.out, args.json, args.sheet):  # refused before the run, not after it
+        if f is not None and not os.access(Path(f).resolve().parent, os.W_OK):
+            ap.error(f"cannot write {f}: its folder does not exist or is not writable")
     kinds = ("clean",) + COMBINED if args.combined else KINDS
     from glyphvec.apps import repair as apps
     from glyphvec.geometry import trace
