@@ -459,6 +459,12 @@ def test_recipe_shipped_trains_the_shipped_network_and_typed_options_win(tiny_da
     assert (cfg["model"]["widths"], cfg["model"]["blocks"], cfg["model"]["condition"]) == \
         ([8, 16], [1, 1], "film")
     assert (cfg["lr"], cfg["damage"], cfg["lr_schedule"]) == (0.001, 0, "cosine")
+    assert cfg["alignment"] is False
+    d = tmp_path / "d"  # the one term the recipe drops can be asked for again
+    r = run("-q", "train", "--data", tiny_data, "--out", d, "--steps", 1, "--recipe", "shipped",
+            "--width", "8,16", "--alignment", *common)
+    assert r.exit_code == 0, r.output
+    assert json.loads((d / "config.json").read_text())["alignment"] is True
     c = tmp_path / "c"
     assert _train(tiny_data, c, 1).exit_code == 0
     cfg = json.loads((c / "config.json").read_text())

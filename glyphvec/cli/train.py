@@ -34,7 +34,9 @@ def _given_on_command_line(given: dict, renames: dict) -> dict:
 @click.option("--loss", "loss", type=click.Choice(["df", "chamfer"]), default="df",
               show_default=True, help="Distance-field losses, or the Chamfer baseline.")
 @click.option("--no-surface", is_flag=True, help="Ablation: drop the surface term.")
-@click.option("--no-alignment", is_flag=True, help="Ablation: drop the alignment term.")
+@click.option("--alignment/--no-alignment", default=True,
+              help="The alignment term (the paper's; on by default); --no-alignment: the "
+              "ablation that drops it (as --recipe shipped does).")
 @click.option("--templates", type=click.Choice(["letter", "simple"]), default="letter",
               show_default=True)
 @click.option("--align-region", type=click.Choice(["grid", "band"]), default="grid",
@@ -90,7 +92,7 @@ def _given_on_command_line(given: dict, renames: dict) -> dict:
               "alignment, damaged inputs; docs/model-card.md). Options given still win.")
 @click.option("--resume", is_flag=True, help="Continue the run in --out.")
 @handle_errors
-def train(data, out, steps, batch, lr, loss, no_surface, no_alignment, templates, ckpt_every,
+def train(data, out, steps, batch, lr, loss, no_surface, alignment, templates, ckpt_every,
           val_every, val_samples, width, seed, device, threads, coords, pool, template_hold,
           template_decay, time_limit, resume, align_region, lr_schedule, no_classifier,
           damage, damage_mix, precision, compile_, distill, distill_weight, condition, blocks,
@@ -124,7 +126,7 @@ def train(data, out, steps, batch, lr, loss, no_surface, no_alignment, templates
         raise click.BadParameter(f"{len(mc.widths)} numbers ≥ 1, one per stage",
                                  param_hint="--blocks")
     fields = dict(steps=steps, batch=batch, lr=lr, loss=loss, surface=not no_surface,
-                  alignment=not no_alignment, ckpt_every=ckpt_every, val_every=val_every,
+                  alignment=alignment, ckpt_every=ckpt_every, val_every=val_every,
                   val_samples=val_samples, seed=seed, device=device, threads=threads,
                   time_limit_min=time_limit, template_hold=template_hold,
                   template_decay=template_decay, align_region=align_region,
@@ -134,9 +136,7 @@ def train(data, out, steps, batch, lr, loss, no_surface, no_alignment, templates
     if precision:
         fields["precision"] = precision
     if recipe == "shipped":
-        option = {"alignment": "no_alignment"}  # field -> its option, where they differ
-        fields.update({k: v for k, v in SHIPPED_RECIPE["train"].items()
-                       if option.get(k, k) not in given})
+        fields.update({k: v for k, v in SHIPPED_RECIPE["train"].items() if k not in given})
     cfg = TrainConfig(data=str(data), out=str(out), model=mc, **fields)
     if resume and (out / "config.json").exists():
         # the run's own settings, except what this command line says explicitly (e.g. more
@@ -146,7 +146,7 @@ def train(data, out, steps, batch, lr, loss, no_surface, no_alignment, templates
         explicit = _given_on_command_line(
             {k: v for k, v in fields.items() if k not in fixed},
             {"time_limit": "time_limit_min", "no_surface": "surface",
-             "no_alignment": "alignment", "compile_": "compile"})
+             "compile_": "compile"})
         saved, kept = resumed_settings(
             out, TrainConfig, explicit, "run configuration",
             check=lambda d: ModelConfig.from_json(json.dumps(d["model"])))
