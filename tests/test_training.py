@@ -475,3 +475,48 @@ def test_recipe_shipped_trains_the_shipped_network_and_typed_options_win(tiny_da
             "--recipe", "shipped")
     assert r.exit_code == 2 and "--recipe" in r.output
     assert (b / "log.csv").read_bytes() == before
+
+
+def test_distill_stopped_part_way_goes_on_and_ends_as_one_run(tiny_data, tiny_model,
+                                                              tmp_path):
+    """A distill run stopped after a face keeps what it did (DATA/distill/.NAME.partial/)
+    and the next run with the same name, model and limit refines only the faces left; the
+    finished set equals one made in one go; another --limit against the partial set is
+    refused."""
+    import shutil
+    from glyphvec.apps.distill import distill_dataset
+    from glyphvec.apps.predict import Predictor
+    from glyphvec.errors import GlyphvecError
+    data = tmp_path / "ds"
+    shutil.copytree(tiny_data, data)
+    pred = Predictor(tiny_model)
+    whole = distill_dataset(pred, data, "whole")
+    faces = []  # faces refined (one pred.curves call each)
+    real = pred.curves
+
+    def spy(rasters, chars, transforms):
+        faces.append(len(rasters))
+        return real(rasters, chars, transforms)
+    pred.curves = spy
+    calls = []
+
+    def stop_at_second(n):
+        calls.append(n)
+        if len(calls) == 2:
+            raise KeyboardInterrupt
+    with pytest.raises(KeyboardInterrupt):
+        distill_dataset(pred, data, "part", progress=stop_at_second, save_every=1)
+    first = len(faces)
+    assert first == 1 and (data / "distill" / ".part.partial" / "state.json").exists()
+    assert not (data / "distill" / "part").exists()
+    with pytest.raises(GlyphvecError, match="another model or --limit"):
+        distill_dataset(pred, data, "part", limit=3)
+    meta = distill_dataset(pred, data, "part", save_every=1)
+    assert len(faces) > first and not (data / "distill" / ".part.partial").exists()
+    # the face done before the stop was not refined again
+    assert sum(faces[first:]) == whole["rows_done"] - faces[0]
+    for k in ("rows_asked", "rows_done", "rows_kept"):
+        assert meta[k] == whole[k], k
+    for f in ("points.npy", "valid.npy"):
+        assert np.array_equal(np.load(data / "distill" / "part" / f),
+                              np.load(data / "distill" / "whole" / f)), f

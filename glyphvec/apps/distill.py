@@ -11,6 +11,12 @@ template's topology (a glyph whose loops were added or dropped has no target); a
 ``meta.json`` (format, the model's file and SHA-256, the rows asked for and done).  The
 folder is written whole under a temporary name; running again with the same name and model
 is a no-op, with another model an error (choose another name).
+
+Resumable: every ``save_every`` faces the work so far is saved to ``DATA/distill/.NAME.partial/``
+(the same arrays and ``state.json``: the faces done, the model's SHA-256, the split and
+limit); a run stopped part way (Ctrl-C, a kill, the machine going away) and started again
+with the same name, model and limit goes on from there, and the finished set is the same
+as one made in one go.  Another model or limit against a partial set is an error.
 """
 from __future__ import annotations
 
@@ -24,9 +30,24 @@ from glyphvec.errors import GlyphvecError
 FORMAT = "glyphvec-distill/1"
 
 
+def _save_partial(part: Path, points, valid, state: dict) -> None:
+    """The work so far, each file replaced whole (a stop mid-write keeps the last save)."""
+    import os
+    part.mkdir(parents=True, exist_ok=True)
+    for n, a in (("points", points), ("valid", valid)):
+        with open(part / f"{n}.tmp.npy", "wb") as f:
+            np.save(f, a)
+        os.replace(part / f"{n}.tmp.npy", part / f"{n}.npy")
+    # the state last: it names only faces whose rows are in the arrays saved above
+    (part / "state.tmp.json").write_text(json.dumps(state))
+    os.replace(part / "state.tmp.json", part / "state.json")
+
+
 def distill_dataset(pred, data_path: Path, name: str, limit: int | None = None,
-                    split: str = "train", progress=None) -> dict:
-    """Distill the first ``limit`` rows of ``split`` (all when None), face by face."""
+                    split: str = "train", progress=None, save_every: int = 25) -> dict:
+    """Distill the first ``limit`` rows of ``split`` (all when None), face by face, going on
+    from a partial set of the same name, model and limit if one was left."""
+    import shutil
     from glyphvec.apps.refine import refine_clean
     from glyphvec.files import atomic_dir, sha256_file
     from glyphvec.inputs.canvas import sample_glyph
@@ -46,16 +67,42 @@ def distill_dataset(pred, data_path: Path, name: str, limit: int | None = None,
     points = np.zeros((total, c_max, 2, 2), np.float32)
     valid = np.zeros(total, bool)
     rows = data.rows[:limit] if limit else data.rows
+    part = Path(data_path) / "distill" / f".{name}.partial"
+    key = {"model_sha256": model_sha, "split": split, "limit": limit}
+    state = {**key, "faces_done": [], "done": 0, "kept": 0}
+    if (part / "state.json").exists():
+        try:
+            old = json.loads((part / "state.json").read_text())
+            arrays = np.load(part / "points.npy"), np.load(part / "valid.npy")
+        except (OSError, ValueError) as e:
+            raise GlyphvecError(f"partial distill set {name!r} is unreadable ({e}); remove "
+                                f"{part} to start again", data_path) from None
+        if {k: old.get(k) for k in key} != key:
+            raise GlyphvecError(f"partial distill set {name!r} was started with another "
+                                f"model or --limit; remove {part} or choose another --name",
+                                data_path)
+        if arrays[0].shape == points.shape and arrays[1].shape == valid.shape:
+            points, valid, state = arrays[0], arrays[1], old
+    done_faces = set(state["faces_done"])
     by_face: dict[int, list[int]] = {}
     for i in range(len(rows)):
         g = int(rows[i])
         k = int(np.searchsorted(data.offsets, g, side="right") - 1)
         face = int(data.shards[k]["face"][g - int(data.offsets[k])])
         by_face.setdefault(face, []).append(i)
-    done = kept = 0
+    done, kept = state["done"], state["kept"]
+    since = 0
     for face, items in by_face.items():
+        if since >= save_every:  # every face before this one is whole in the arrays
+            state.update(done=done, kept=kept, faces_done=sorted(done_faces))
+            _save_partial(part, points, valid, state)
+            since = 0
         if progress:
             progress(len(items))
+        if face in done_faces:
+            continue
+        since += 1
+        done_faces.add(face)
         ref = data.faces[face]
         try:
             src = FontSource(ref["file"], ref.get("face_index", 0), ref.get("location") or None)
@@ -90,4 +137,5 @@ def distill_dataset(pred, data_path: Path, name: str, limit: int | None = None,
         np.save(tmp / "points.npy", points)
         np.save(tmp / "valid.npy", valid)
         (tmp / "meta.json").write_text(json.dumps(meta, indent=1))
+    shutil.rmtree(part, ignore_errors=True)
     return meta

@@ -168,7 +168,8 @@ def dataset_build(sources, out, letters, res, field_res, jobs, limit):
 @handle_errors
 def dataset_distill(data, name, model, limit):
     """Self-distillation targets: the training glyphs' curves refined (clean refinement)
-    from MODEL's prediction, for `glyphvec train --distill NAME`."""
+    from MODEL's prediction, for `glyphvec train --distill NAME`.  Stopped part way, the
+    same command goes on from its last save (every 25 faces)."""
     from tqdm import tqdm
     from glyphvec.apps.distill import distill_dataset
     from glyphvec.apps.predict import Predictor
