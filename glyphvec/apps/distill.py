@@ -32,15 +32,12 @@ FORMAT = "glyphvec-distill/1"
 
 def _save_partial(part: Path, points, valid, state: dict) -> None:
     """The work so far, each file replaced whole (a stop mid-write keeps the last save)."""
-    import os
-    part.mkdir(parents=True, exist_ok=True)
+    from glyphvec.files import atomic_path, atomic_write_text
     for n, a in (("points", points), ("valid", valid)):
-        with open(part / f"{n}.tmp.npy", "wb") as f:
-            np.save(f, a)
-        os.replace(part / f"{n}.tmp.npy", part / f"{n}.npy")
+        with atomic_path(part / f"{n}.npy", ".npy") as tmp:
+            np.save(tmp, a)
     # the state last: it names only faces whose rows are in the arrays saved above
-    (part / "state.tmp.json").write_text(json.dumps(state))
-    os.replace(part / "state.tmp.json", part / "state.json")
+    atomic_write_text(part / "state.json", json.dumps(state))
 
 
 def distill_dataset(pred, data_path: Path, name: str, limit: int | None = None,
@@ -69,7 +66,7 @@ def distill_dataset(pred, data_path: Path, name: str, limit: int | None = None,
     rows = data.rows[:limit] if limit else data.rows
     part = Path(data_path) / "distill" / f".{name}.partial"
     key = {"model_sha256": model_sha, "split": split, "limit": limit}
-    state = {**key, "faces_done": [], "done": 0, "kept": 0}
+    state = {**key, "faces_done": [], "done": 0}
     if (part / "state.json").exists():
         try:
             old = json.loads((part / "state.json").read_text())
@@ -90,11 +87,11 @@ def distill_dataset(pred, data_path: Path, name: str, limit: int | None = None,
         k = int(np.searchsorted(data.offsets, g, side="right") - 1)
         face = int(data.shards[k]["face"][g - int(data.offsets[k])])
         by_face.setdefault(face, []).append(i)
-    done, kept = state["done"], state["kept"]
+    done, kept = state["done"], int(valid.sum())  # a row is valid where it was kept
     since = 0
     for face, items in by_face.items():
         if since >= save_every:  # every face before this one is whole in the arrays
-            state.update(done=done, kept=kept, faces_done=sorted(done_faces))
+            state.update(done=done, faces_done=sorted(done_faces))
             _save_partial(part, points, valid, state)
             since = 0
         if progress:
