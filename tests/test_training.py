@@ -410,6 +410,52 @@ def test_distill_targets_and_training_with_them(tiny_data, tiny_model, tmp_path)
     assert _train(data, tmp_path / "bad", 2, "--distill", "nope").exit_code == 1
 
 
+def test_distill_gradient_targets_keep_the_networks_placement(tiny_data, tmp_path):
+    """--refiner gradient: the network's own points moved onto the outline.  Its targets lie
+    on the outline, are clean outlines, and sit nearer the network's points than the clean
+    refinement's (which places the points afresh); a set's refiner is part of its identity."""
+    import shutil
+    import torch
+    from glyphvec.apps.predict import Predictor
+    from glyphvec.geometry.curves import CurveSet
+    from glyphvec.geometry.metrics import chamfer_to_samples_px
+    from glyphvec.geometry.structure import problems
+    from glyphvec.inputs.canvas import sample_glyph
+    from glyphvec.inputs.fonts import FontSource
+    from glyphvec.model.dataset import GlyphData
+    data = tmp_path / "ds"
+    shutil.copytree(tiny_data, data)
+    r = run("-q", "dataset", "distill", data, "--name", "g", "--refiner", "gradient")
+    assert r.exit_code == 0, r.output
+    meta = json.loads((data / "distill" / "g" / "meta.json").read_text())
+    assert meta["refiner"] == "gradient" and meta["rows_kept"] > 0
+    assert run("-q", "dataset", "distill", data, "--name", "c").exit_code == 0
+    r = run("-q", "dataset", "distill", data, "--name", "c", "--refiner", "gradient")
+    assert r.exit_code == 1 and "--refiner clean" in r.output
+    pred = Predictor()
+    g, c = GlyphData(data, "train", distill="g"), GlyphData(data, "train", distill="c")
+    moved = {"g": [], "c": []}
+    for i in range(len(g)):
+        row = g.get(i)
+        if not row["target_valid"]:
+            continue
+        ch = g.alphabet[int(row["letter"])]
+        ref = g.faces[int(row["face"])]
+        s = sample_glyph(FontSource(ref["file"], ref.get("face_index", 0),
+                                    ref.get("location") or None).glyph(ch))
+        net = pred.curves([s.raster], [ch], [s.transform])[0]
+        n = net.topology.n_curves
+        cs = CurveSet(row["target"][:n].astype(np.float64), net.topology)
+        err = chamfer_to_samples_px(torch.tensor(row["points"].astype(np.float32)),
+                                    cs.segments)
+        assert err < 0.5 and not problems(cs.outline()), (ch, err)
+        if c.get(i)["target_valid"]:
+            for k, t in (("g", row["target"]), ("c", c.get(i)["target"])):
+                moved[k].append(np.median(np.linalg.norm(t[:n] - net.points, axis=-1)))
+    assert moved["g"], "no glyph has both targets"
+    assert np.mean(moved["g"]) < np.mean(moved["c"]), moved
+
+
 def test_film_keypoint_runs_resume_exactly_and_bad_blocks_are_refused(tiny_data, tmp_path):
     """The lever models (--condition film, --pool keypoints, --blocks, --passes 2) train,
     keep their model on --resume and resume exactly; a --blocks list that does not fit the
@@ -481,8 +527,8 @@ def test_distill_stopped_part_way_goes_on_and_ends_as_one_run(tiny_data, tiny_mo
                                                               tmp_path):
     """A distill run stopped after a face keeps what it did (DATA/distill/.NAME.partial/)
     and the next run with the same name, model and limit refines only the faces left; the
-    finished set equals one made in one go; another --limit against the partial set is
-    refused."""
+    finished set equals one made in one go; another --limit or --refiner against the
+    partial set is refused."""
     import shutil
     from glyphvec.apps.distill import distill_dataset
     from glyphvec.apps.predict import Predictor
@@ -509,8 +555,10 @@ def test_distill_stopped_part_way_goes_on_and_ends_as_one_run(tiny_data, tiny_mo
     first = len(faces)
     assert first == 1 and (data / "distill" / ".part.partial" / "state.json").exists()
     assert not (data / "distill" / "part").exists()
-    with pytest.raises(GlyphvecError, match="another model or --limit"):
+    with pytest.raises(GlyphvecError, match="another model, --limit or --refiner"):
         distill_dataset(pred, data, "part", limit=3)
+    with pytest.raises(GlyphvecError, match="another model, --limit or --refiner"):
+        distill_dataset(pred, data, "part", refiner="gradient")
     meta = distill_dataset(pred, data, "part", save_every=1)
     assert len(faces) > first and not (data / "distill" / ".part.partial").exists()
     # the face done before the stop was not refined again

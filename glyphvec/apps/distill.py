@@ -1,8 +1,19 @@
 """Self-distillation targets (``glyphvec dataset distill DATA/ --name NAME``): the training
-glyphs' curves as the clean refinement makes them from a model's prediction
-(:func:`glyphvec.apps.refine.refine_clean`: the template's curves, in order, on the glyph's
-own outline), stored beside the dataset for a point loss in training (``glyphvec train
---distill NAME``).  No label is added: the targets come from the fonts' outlines.
+glyphs' curves refined from a model's prediction against the glyph's own outline, stored
+beside the dataset for a point loss in training (``glyphvec train --distill NAME``).  No
+label is added: the targets come from the fonts' outlines.
+
+Two refiners (``--refiner``):
+
+- ``clean`` (the default): :func:`glyphvec.apps.refine.refine_clean`, the template's curves,
+  in order, fitted to the outline by correspondence (corners on points, straight edges
+  straight).  It places the points along the outline afresh, so a target can be the
+  network's shape drawn with its points slid along it (docs/training.md, lever (a)).
+- ``gradient``: the surface loss's gradient refinement (:func:`glyphvec.apps.refine.refine_points`,
+  ``vectorize``'s default settings) from the network's own points, which moves them onto
+  the outline and keeps where along it they are.  A glyph is kept where the refined loss
+  is within :data:`glyphvec.apps.refine.RETRY_LOSS` and the outline is clean
+  (:mod:`glyphvec.geometry.structure`); the topology is the template's by construction.
 
 Layout: ``DATA/distill/NAME/`` holds ``points.npy`` (G, C, 2, 2) float32, one row per
 dataset row (all shards, global order), the curves padded to the model's ``max_curves``;
@@ -28,6 +39,24 @@ import numpy as np
 from glyphvec.errors import GlyphvecError
 
 FORMAT = "glyphvec-distill/1"
+REFINERS = ("clean", "gradient")
+
+
+def _gradient_targets(curves, outlines) -> list:
+    """Each glyph's curves refined by the surface loss from where the network put them, or
+    None where the refinement ended tangled or far from the outline."""
+    from glyphvec.apps.refine import RETRY_LOSS, RefineConfig, _pack, refine_points
+    from glyphvec.geometry.curves import CurveSet
+    from glyphvec.geometry.structure import problems
+    pts, nxt, mask = _pack(curves)
+    out, loss = refine_points(pts, nxt, mask, outlines, RefineConfig(), return_loss=True)
+    res = []
+    for i, cs in enumerate(curves):
+        cand = CurveSet(out[i, :cs.topology.n_curves], cs.topology, None, cs.transform,
+                        cs.character, cs.template, cs.origin)
+        ok = loss[i] <= RETRY_LOSS and not problems(cand.outline())
+        res.append(cand if ok else None)
+    return res
 
 
 def _save_partial(part: Path, points, valid, state: dict) -> None:
@@ -41,9 +70,13 @@ def _save_partial(part: Path, points, valid, state: dict) -> None:
 
 
 def distill_dataset(pred, data_path: Path, name: str, limit: int | None = None,
-                    split: str = "train", progress=None, save_every: int = 25) -> dict:
-    """Distill the first ``limit`` rows of ``split`` (all when None), face by face, going on
-    from a partial set of the same name, model and limit if one was left."""
+                    split: str = "train", progress=None, save_every: int = 25,
+                    refiner: str = "clean") -> dict:
+    """Distill the first ``limit`` rows of ``split`` (all when None) with ``refiner``
+    (:data:`REFINERS`), face by face, going on from a partial set of the same name, model,
+    limit and refiner if one was left."""
+    if refiner not in REFINERS:
+        raise ValueError(f"refiner {refiner!r}: not one of {REFINERS}")
     import shutil
     from glyphvec.apps.refine import refine_clean
     from glyphvec.files import atomic_dir, sha256_file
@@ -58,6 +91,10 @@ def distill_dataset(pred, data_path: Path, name: str, limit: int | None = None,
         if meta.get("model_sha256") != model_sha:
             raise GlyphvecError(f"distill set {name!r} was made with another model; choose "
                                 f"another --name", data_path)
+        if meta.get("refiner", "clean") != refiner:  # sets before --refiner were clean
+            raise GlyphvecError(f"distill set {name!r} was made with --refiner "
+                                f"{meta.get('refiner', 'clean')}; choose another --name",
+                                data_path)
         return meta
     total = sum(len(sh["letter"]) for sh in data.shards)
     c_max = pred.model.cfg.max_curves
@@ -65,7 +102,7 @@ def distill_dataset(pred, data_path: Path, name: str, limit: int | None = None,
     valid = np.zeros(total, bool)
     rows = data.rows[:limit] if limit else data.rows
     part = Path(data_path) / "distill" / f".{name}.partial"
-    key = {"model_sha256": model_sha, "split": split, "limit": limit}
+    key = {"model_sha256": model_sha, "split": split, "limit": limit, "refiner": refiner}
     state = {**key, "faces_done": [], "done": 0}
     if (part / "state.json").exists():
         try:
@@ -74,10 +111,11 @@ def distill_dataset(pred, data_path: Path, name: str, limit: int | None = None,
         except (OSError, ValueError) as e:
             raise GlyphvecError(f"partial distill set {name!r} is unreadable ({e}); remove "
                                 f"{part} to start again", data_path) from None
+        old.setdefault("refiner", "clean")  # partial sets before --refiner
         if {k: old.get(k) for k in key} != key:
             raise GlyphvecError(f"partial distill set {name!r} was started with another "
-                                f"model or --limit; remove {part} or choose another --name",
-                                data_path)
+                                f"model, --limit or --refiner; remove {part} or choose "
+                                f"another --name", data_path)
         if arrays[0].shape == points.shape and arrays[1].shape == valid.shape:
             points, valid, state = arrays[0], arrays[1], old
     done_faces = set(state["faces_done"])
@@ -117,17 +155,20 @@ def distill_dataset(pred, data_path: Path, name: str, limit: int | None = None,
             continue
         curves = pred.curves([s.raster for s in samples], [s.char for s in samples],
                              [s.transform for s in samples])
-        refined = refine_clean(curves, [s.outline for s in samples])
+        outlines = [s.outline for s in samples]
+        refined = (refine_clean(curves, outlines) if refiner == "clean"
+                   else _gradient_targets(curves, outlines))
         for i, s, c0, cs in zip(which, samples, curves, refined):
             done += 1
-            if cs.topology != c0.topology:
+            if cs is None or cs.topology != c0.topology:
                 continue
             g = int(rows[i])
             points[g, :cs.topology.n_curves] = cs.points
             valid[g] = True
             kept += 1
     meta = {"format": FORMAT, "model": Path(pred.path).name if getattr(pred, "path", None)
-            else "", "model_sha256": model_sha, "split": split, "rows_asked": int(len(rows)),
+            else "", "model_sha256": model_sha, "refiner": refiner, "split": split,
+            "rows_asked": int(len(rows)),
             "rows_done": done, "rows_kept": kept}
     out.parent.mkdir(parents=True, exist_ok=True)
     with atomic_dir(out) as tmp:

@@ -165,11 +165,14 @@ def dataset_build(sources, out, letters, res, field_res, jobs, limit):
 @click.option("--model", "model", default=None, type=click.Path(path_type=Path),
               help="The model whose refined curves are the targets (default: the shipped one).")
 @click.option("--limit", default=None, type=int, help="Only the first N training rows.")
+@click.option("--refiner", type=click.Choice(["clean", "gradient"]), default="clean",
+              show_default=True, help="clean: fitted to the outline by correspondence (points "
+              "placed afresh); gradient: the network's own points moved onto the outline.")
 @handle_errors
-def dataset_distill(data, name, model, limit):
-    """Self-distillation targets: the training glyphs' curves refined (clean refinement)
-    from MODEL's prediction, for `glyphvec train --distill NAME`.  Stopped part way, the
-    same command goes on from its last save (every 25 faces)."""
+def dataset_distill(data, name, model, limit, refiner):
+    """Self-distillation targets: the training glyphs' curves refined from MODEL's
+    prediction against their outlines, for `glyphvec train --distill NAME`.  Stopped part
+    way, the same command goes on from its last save (every 25 faces)."""
     from tqdm import tqdm
     from glyphvec.apps.distill import distill_dataset
     from glyphvec.apps.predict import Predictor
@@ -178,5 +181,6 @@ def dataset_distill(data, name, model, limit):
     pred = Predictor(model)
     with tqdm(total=min(limit or rows, rows), unit="glyph", file=sys.stderr, desc="distill",
               disable=Ctx.quiet) as bar:
-        meta = distill_dataset(pred, data, name, limit, progress=bar.update)
+        meta = distill_dataset(pred, data, name, limit, progress=bar.update,
+                               refiner=refiner)
     log(json.dumps(meta, indent=1))
