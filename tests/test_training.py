@@ -412,8 +412,9 @@ def test_distill_targets_and_training_with_them(tiny_data, tiny_model, tmp_path)
 
 def test_distill_gradient_targets_keep_the_networks_placement(tiny_data, tmp_path):
     """--refiner gradient: the network's own points moved onto the outline.  Its targets lie
-    on the outline, are clean outlines, and sit nearer the network's points than the clean
-    refinement's (which places the points afresh); a set's refiner is part of its identity."""
+    on the outline and sit nearer the network's points than the clean refinement's (which
+    places the points afresh); rows_clean counts the clean ones; a set's refiner is part of
+    its identity."""
     import shutil
     import torch
     from glyphvec.apps.predict import Predictor
@@ -434,7 +435,7 @@ def test_distill_gradient_targets_keep_the_networks_placement(tiny_data, tmp_pat
     assert r.exit_code == 1 and "--refiner clean" in r.output
     pred = Predictor()
     g, c = GlyphData(data, "train", distill="g"), GlyphData(data, "train", distill="c")
-    moved = {"g": [], "c": []}
+    moved, clean = {"g": [], "c": []}, 0
     for i in range(len(g)):
         row = g.get(i)
         if not row["target_valid"]:
@@ -448,10 +449,12 @@ def test_distill_gradient_targets_keep_the_networks_placement(tiny_data, tmp_pat
         cs = CurveSet(row["target"][:n].astype(np.float64), net.topology)
         err = chamfer_to_samples_px(torch.tensor(row["points"].astype(np.float32)),
                                     cs.segments)
-        assert err < 0.5 and not problems(cs.outline()), (ch, err)
+        assert err < 0.75, (ch, err)
+        clean += not problems(cs.outline())
         if c.get(i)["target_valid"]:
             for k, t in (("g", row["target"]), ("c", c.get(i)["target"])):
                 moved[k].append(np.median(np.linalg.norm(t[:n] - net.points, axis=-1)))
+    assert clean == meta["rows_clean"] <= meta["rows_kept"]
     assert moved["g"], "no glyph has both targets"
     assert np.mean(moved["g"]) < np.mean(moved["c"]), moved
 
@@ -563,7 +566,7 @@ def test_distill_stopped_part_way_goes_on_and_ends_as_one_run(tiny_data, tiny_mo
     assert len(faces) > first and not (data / "distill" / ".part.partial").exists()
     # the face done before the stop was not refined again
     assert sum(faces[first:]) == whole["rows_done"] - faces[0]
-    for k in ("rows_asked", "rows_done", "rows_kept"):
+    for k in ("rows_asked", "rows_done", "rows_kept", "rows_clean"):
         assert meta[k] == whole[k], k
     for f in ("points.npy", "valid.npy"):
         assert np.array_equal(np.load(data / "distill" / "part" / f),

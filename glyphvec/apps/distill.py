@@ -12,8 +12,12 @@ Two refiners (``--refiner``):
 - ``gradient``: the surface loss's gradient refinement (:func:`glyphvec.apps.refine.refine_points`,
   ``vectorize``'s default settings) from the network's own points, which moves them onto
   the outline and keeps where along it they are.  A glyph is kept where the refined loss
-  is within :data:`glyphvec.apps.refine.RETRY_LOSS` and the outline is clean
-  (:mod:`glyphvec.geometry.structure`); the topology is the template's by construction.
+  is within :data:`glyphvec.apps.refine.RETRY_LOSS`, clean or not: on the corpus the
+  network's own curves fold or cross for half the training glyphs and more (serif and
+  script faces), and keeping only clean refinements kept 526 of the first 7,800 rows
+  (docs/training.md).  ``meta.json``'s ``rows_clean`` counts the kept targets that are
+  clean outlines (:mod:`glyphvec.geometry.structure`).  The topology is the template's by
+  construction.
 
 Layout: ``DATA/distill/NAME/`` holds ``points.npy`` (G, C, 2, 2) float32, one row per
 dataset row (all shards, global order), the curves padded to the model's ``max_curves``;
@@ -44,19 +48,14 @@ REFINERS = ("clean", "gradient")
 
 def _gradient_targets(curves, outlines) -> list:
     """Each glyph's curves refined by the surface loss from where the network put them, or
-    None where the refinement ended tangled or far from the outline."""
+    None where the refinement ended far from the outline."""
     from glyphvec.apps.refine import RETRY_LOSS, RefineConfig, _pack, refine_points
     from glyphvec.geometry.curves import CurveSet
-    from glyphvec.geometry.structure import problems
     pts, nxt, mask = _pack(curves)
     out, loss = refine_points(pts, nxt, mask, outlines, RefineConfig(), return_loss=True)
-    res = []
-    for i, cs in enumerate(curves):
-        cand = CurveSet(out[i, :cs.topology.n_curves], cs.topology, None, cs.transform,
-                        cs.character, cs.template, cs.origin)
-        ok = loss[i] <= RETRY_LOSS and not problems(cand.outline())
-        res.append(cand if ok else None)
-    return res
+    return [CurveSet(out[i, :cs.topology.n_curves], cs.topology, None, cs.transform,
+                     cs.character, cs.template, cs.origin) if loss[i] <= RETRY_LOSS else None
+            for i, cs in enumerate(curves)]
 
 
 def _save_partial(part: Path, points, valid, state: dict) -> None:
@@ -80,6 +79,7 @@ def distill_dataset(pred, data_path: Path, name: str, limit: int | None = None,
     import shutil
     from glyphvec.apps.refine import refine_clean
     from glyphvec.files import atomic_dir, sha256_file
+    from glyphvec.geometry.structure import problems
     from glyphvec.inputs.canvas import sample_glyph
     from glyphvec.inputs.fonts import FontSource
     from glyphvec.model.dataset import GlyphData
@@ -103,7 +103,7 @@ def distill_dataset(pred, data_path: Path, name: str, limit: int | None = None,
     rows = data.rows[:limit] if limit else data.rows
     part = Path(data_path) / "distill" / f".{name}.partial"
     key = {"model_sha256": model_sha, "split": split, "limit": limit, "refiner": refiner}
-    state = {**key, "faces_done": [], "done": 0}
+    state = {**key, "faces_done": [], "done": 0, "clean": 0}
     if (part / "state.json").exists():
         try:
             old = json.loads((part / "state.json").read_text())
@@ -126,10 +126,11 @@ def distill_dataset(pred, data_path: Path, name: str, limit: int | None = None,
         face = int(data.shards[k]["face"][g - int(data.offsets[k])])
         by_face.setdefault(face, []).append(i)
     done, kept = state["done"], int(valid.sum())  # a row is valid where it was kept
+    clean = state.get("clean", 0)
     since = 0
     for face, items in by_face.items():
         if since >= save_every:  # every face before this one is whole in the arrays
-            state.update(done=done, faces_done=sorted(done_faces))
+            state.update(done=done, clean=clean, faces_done=sorted(done_faces))
             _save_partial(part, points, valid, state)
             since = 0
         if progress:
@@ -166,10 +167,11 @@ def distill_dataset(pred, data_path: Path, name: str, limit: int | None = None,
             points[g, :cs.topology.n_curves] = cs.points
             valid[g] = True
             kept += 1
+            clean += not problems(cs.outline())
     meta = {"format": FORMAT, "model": Path(pred.path).name if getattr(pred, "path", None)
             else "", "model_sha256": model_sha, "refiner": refiner, "split": split,
             "rows_asked": int(len(rows)),
-            "rows_done": done, "rows_kept": kept}
+            "rows_done": done, "rows_kept": kept, "rows_clean": clean}
     out.parent.mkdir(parents=True, exist_ok=True)
     with atomic_dir(out) as tmp:
         np.save(tmp / "points.npy", points)
