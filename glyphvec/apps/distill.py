@@ -11,13 +11,16 @@ Two refiners (``--refiner``):
   network's shape drawn with its points slid along it (docs/training.md, lever (a)).
 - ``gradient``: the surface loss's gradient refinement (:func:`glyphvec.apps.refine.refine_points`,
   ``vectorize``'s default settings) from the network's own points, which moves them onto
-  the outline and keeps where along it they are.  A glyph is kept where the refined loss
-  is within :data:`glyphvec.apps.refine.RETRY_LOSS`, clean or not: on the corpus the
-  network's own curves fold or cross for half the training glyphs and more (serif and
-  script faces), and keeping only clean refinements kept 526 of the first 7,800 rows
-  (docs/training.md).  ``meta.json``'s ``rows_clean`` counts the kept targets that are
-  clean outlines (:mod:`glyphvec.geometry.structure`).  The topology is the template's by
-  construction.
+  the outline from where the network put them (sliding them along it half as far as the
+  clean refinement places them afresh, measured: docs/training.md).  A glyph is kept where
+  the refined loss is within :data:`glyphvec.apps.refine.RETRY_LOSS`, clean or not: on the
+  corpus the network's own curves fold or cross for half the training glyphs and more
+  (serif and script faces), and keeping only clean refinements kept 526 of the first 7,800
+  rows (docs/training.md).  The topology is the template's by construction.
+
+``meta.json``'s ``rows_clean`` counts the kept targets that are clean outlines
+(:mod:`glyphvec.geometry.structure`), for both refiners (None for a set resumed from a
+partial set saved before the count).
 
 Layout: ``DATA/distill/NAME/`` holds ``points.npy`` (G, C, 2, 2) float32, one row per
 dataset row (all shards, global order), the curves padded to the model's ``max_curves``;
@@ -126,7 +129,7 @@ def distill_dataset(pred, data_path: Path, name: str, limit: int | None = None,
         face = int(data.shards[k]["face"][g - int(data.offsets[k])])
         by_face.setdefault(face, []).append(i)
     done, kept = state["done"], int(valid.sum())  # a row is valid where it was kept
-    clean = state.get("clean", 0)
+    clean = state.get("clean")  # None: a partial set from before the count, not known
     since = 0
     for face, items in by_face.items():
         if since >= save_every:  # every face before this one is whole in the arrays
@@ -167,7 +170,8 @@ def distill_dataset(pred, data_path: Path, name: str, limit: int | None = None,
             points[g, :cs.topology.n_curves] = cs.points
             valid[g] = True
             kept += 1
-            clean += not problems(cs.outline())
+            if clean is not None:
+                clean += not problems(cs.outline())
     meta = {"format": FORMAT, "model": Path(pred.path).name if getattr(pred, "path", None)
             else "", "model_sha256": model_sha, "refiner": refiner, "split": split,
             "rows_asked": int(len(rows)),
