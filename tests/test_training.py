@@ -138,6 +138,7 @@ def test_ddp_two_cpu_processes(tiny_data, tmp_path):
 
 @pytest.mark.parametrize("flags,present,absent", [
     (["--loss", "chamfer"], ["chamfer"], ["surface", "alignment"]),
+    (["--loss", "both"], ["chamfer", "surface", "alignment"], []),
     (["--no-surface"], ["alignment"], ["surface", "chamfer"]),
     (["--no-alignment"], ["surface"], ["alignment", "chamfer"]),
     (["--templates", "simple"], ["surface", "alignment"], ["chamfer"]),
@@ -163,6 +164,33 @@ def test_ablation_switches(tiny_data, tmp_path, flags, present, absent):
         ring = load_templates()["simple-1"].curves.points
         c = m.cfg.alphabet.index("C")
         assert np.allclose(m.tpl_points[c, :15].numpy(), ring, atol=1e-6)
+
+
+def test_loss_both_is_the_surface_loss_plus_the_chamfer_loss(tiny_data):
+    """--loss both: on one batch, the total is the distance-field total plus the Chamfer
+    term, and the Chamfer term is the one --loss chamfer computes."""
+    import torch
+    from glyphvec.geometry.frame import pixel_grid
+    from glyphvec.model.dataset import GlyphData
+    from glyphvec.model.network import GlyphNet, ModelConfig
+    from glyphvec.model.training import TrainConfig, collate, compute_loss
+    data = GlyphData(Path(tiny_data), "train")
+    batch = collate([data.get(i) for i in range(min(8, len(data)))])
+    res = int(data.meta["field_res"])
+    grid = torch.tensor(pixel_grid(res))
+    torch.manual_seed(0)
+    model = GlyphNet(ModelConfig(alphabet=data.alphabet))
+    with torch.no_grad():
+        model.head_points.weight.normal_(0, 1e-2)
+        out = model(batch["image"], batch["letter"])
+    got = {}
+    for loss in ("df", "chamfer", "both"):
+        total, terms = compute_loss(out, batch, TrainConfig(loss=loss), 10_000, grid, res)
+        got[loss] = (total.item(), terms)
+    assert got["both"][1]["chamfer"] == pytest.approx(got["chamfer"][1]["chamfer"])
+    assert got["both"][1]["surface"] == pytest.approx(got["df"][1]["surface"])
+    assert got["both"][0] == pytest.approx(got["df"][0] + got["chamfer"][1]["chamfer"])
+    assert got["chamfer"][1]["chamfer"] > 0
 
 
 def test_resume_keeps_the_runs_settings_unless_given(tiny_data, tmp_path):

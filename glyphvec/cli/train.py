@@ -31,8 +31,10 @@ def _given_on_command_line(given: dict, renames: dict) -> dict:
 @click.option("--steps", default=20000, show_default=True)
 @click.option("--batch", default=32, show_default=True, help="Per process.")
 @click.option("--lr", default=1e-4, show_default=True)
-@click.option("--loss", "loss", type=click.Choice(["df", "chamfer"]), default="df",
-              show_default=True, help="Distance-field losses, or the Chamfer baseline.")
+@click.option("--loss", "loss", type=click.Choice(["df", "chamfer", "both"]), default="df",
+              show_default=True, help="Distance-field losses, the Chamfer baseline, or both "
+              "summed (the exact Chamfer sees hairlines the field's band blurs: "
+              "docs/training.md).")
 @click.option("--no-surface", is_flag=True, help="Ablation: drop the surface term.")
 @click.option("--alignment/--no-alignment", default=True,
               help="The alignment term (the paper's; on by default); --no-alignment: the "

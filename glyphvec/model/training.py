@@ -41,7 +41,7 @@ class TrainConfig:
     steps: int = 20000  # optimisation steps
     batch: int = 32  # per process
     lr: float = 1e-4  # Adam
-    loss: str = "df"  # "df" (distance fields, the paper's) or "chamfer" (baseline)
+    loss: str = "df"  # "df" (distance fields, the paper's), "chamfer" (baseline) or "both"
     surface: bool = True
     alignment: bool = True
     align_weight: float = 0.01
@@ -215,11 +215,11 @@ def compute_loss(out: dict, batch: dict, cfg: TrainConfig, step: int, grid: torc
     terms = {}
     total = torch.zeros((), device=grid.device)
     d_true = batch["field"].reshape(B, -1)
-    if cfg.loss == "chamfer":
+    if cfg.loss in ("chamfer", "both"):
         ch = losses.chamfer_loss(out["segments"], out["mask"], batch["points"]).mean()
         terms["chamfer"] = ch.item()
         total = total + ch
-    else:
+    if cfg.loss in ("df", "both"):
         d_pred = distance_field(out["segments"], grid, strokes=out["strokes"],
                                 valid=out["mask"])
         if cfg.surface:
