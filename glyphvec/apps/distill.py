@@ -26,15 +26,17 @@ Layout: ``DATA/distill/NAME/`` holds ``points.npy`` (G, C, 2, 2) float32, one ro
 dataset row (all shards, global order), the curves padded to the model's ``max_curves``;
 ``valid.npy`` (G,) bool, true where a row was distilled and its refined curves kept the
 template's topology (a glyph whose loops were added or dropped has no target); and
-``meta.json`` (format, the model's file and SHA-256, the rows asked for and done).  The
-folder is written whole under a temporary name; running again with the same name and model
-is a no-op, with another model an error (choose another name).
+``meta.json`` (format, the model's file and SHA-256, the refiner, the rows asked for, done,
+kept and clean).  The folder is written whole under a temporary name; running again with
+the same name, model and refiner is a no-op, with another model or refiner an error (choose
+another name).
 
 Resumable: every ``save_every`` faces the work so far is saved to ``DATA/distill/.NAME.partial/``
-(the same arrays and ``state.json``: the faces done, the model's SHA-256, the split and
-limit); a run stopped part way (Ctrl-C, a kill, the machine going away) and started again
-with the same name, model and limit goes on from there, and the finished set is the same
-as one made in one go.  Another model or limit against a partial set is an error.
+(the same arrays and ``state.json``: the faces done, the model's SHA-256, the split, limit
+and refiner); a run stopped part way (Ctrl-C, a kill, the machine going away) and started
+again with the same name, model, limit and refiner goes on from there, and the finished set
+is the same as one made in one go.  Another model, limit or refiner against a partial set
+is an error.
 """
 from __future__ import annotations
 

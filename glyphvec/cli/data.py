@@ -8,6 +8,7 @@ from pathlib import Path
 
 import click
 
+from glyphvec.apps.distill import REFINERS  # numpy only: --help stays light
 from glyphvec.constants import RES
 from glyphvec.cli.common import Ctx, check_out_dir, fail, handle_errors, log, parse_letters
 
@@ -165,7 +166,7 @@ def dataset_build(sources, out, letters, res, field_res, jobs, limit):
 @click.option("--model", "model", default=None, type=click.Path(path_type=Path),
               help="The model whose refined curves are the targets (default: the shipped one).")
 @click.option("--limit", default=None, type=int, help="Only the first N training rows.")
-@click.option("--refiner", type=click.Choice(["clean", "gradient"]), default="clean",
+@click.option("--refiner", type=click.Choice(REFINERS), default="clean",
               show_default=True, help="clean: fitted to the outline by correspondence (points "
               "placed afresh); gradient: the network's own points moved onto the outline.")
 @handle_errors
@@ -179,8 +180,9 @@ def dataset_distill(data, name, model, limit, refiner):
     from glyphvec.model.dataset import GlyphData
     rows = len(GlyphData(data, "train"))  # not a dataset: the one-line error, before a bar
     pred = Predictor(model)
+    # delay: no bar before an error found up front or a set that is already made
     with tqdm(total=min(limit or rows, rows), unit="glyph", file=sys.stderr, desc="distill",
-              disable=Ctx.quiet) as bar:
+              disable=Ctx.quiet, delay=1) as bar:
         meta = distill_dataset(pred, data, name, limit, progress=bar.update,
                                refiner=refiner)
     log(json.dumps(meta, indent=1))
