@@ -599,3 +599,31 @@ def test_distill_stopped_part_way_goes_on_and_ends_as_one_run(tiny_data, tiny_mo
     for f in ("points.npy", "valid.npy"):
         assert np.array_equal(np.load(data / "distill" / "part" / f),
                               np.load(data / "distill" / "whole" / f)), f
+
+
+def test_cosine_from_a_resumed_step(tiny_data, tmp_path):
+    """``--lr-from``: a resumed run fine-tuned on a cosine of its own, from --lr at that step
+    down to lr/20 at --steps, instead of the tail of a cosine counted from step 0."""
+    import torch
+    from glyphvec.model.training import TrainConfig, lr_at
+    c = TrainConfig(lr=1e-3, steps=100, lr_schedule="cosine", lr_from=60)
+    assert lr_at(c, 0) == lr_at(c, 60) == 1e-3 and abs(lr_at(c, 100) - 5e-5) < 1e-12
+    assert lr_at(c, 70) > lr_at(c, 80) > lr_at(c, 90) > lr_at(c, 100)
+    assert abs(lr_at(c, 80) - lr_at(TrainConfig(lr=1e-3, steps=40, lr_schedule="cosine"),
+                                    20)) < 1e-15
+    out = tmp_path / "ft"
+    assert _train(tiny_data, out, 3).exit_code == 0
+    before = (out / "config.json").read_text()
+    # a start at or past the end is refused, and the run is left as it was
+    r = _train(tiny_data, out, 6, "--lr-schedule", "cosine", "--lr-from", 6, "--resume")
+    assert r.exit_code == 2 and "--lr-from" in r.output
+    assert (out / "config.json").read_text() == before
+    r = _train(tiny_data, out, 6, "--lr", "0.002", "--lr-schedule", "cosine", "--lr-from", 3,
+               "--resume")
+    assert r.exit_code == 0, r.output
+    cfg = json.loads((out / "config.json").read_text())
+    assert cfg["lr_schedule"] == "cosine" and cfg["lr_from"] == 3 and cfg["steps"] == 6
+    state = torch.load(out / "resume.pt", weights_only=False)
+    lr = state["optimizer"]["param_groups"][0]["lr"]
+    want = lr_at(TrainConfig(lr=0.002, steps=6, lr_schedule="cosine", lr_from=3), 5)
+    assert abs(lr - want) < 1e-12 and lr < 0.002

@@ -46,6 +46,9 @@ def _given_on_command_line(given: dict, renames: dict) -> dict:
               "only near the true outline.")
 @click.option("--lr-schedule", type=click.Choice(["constant", "cosine"]), default="constant",
               show_default=True, help="Constant (the paper) or cosine down to lr/20.")
+@click.option("--lr-from", default=0, show_default=True, type=click.IntRange(0),
+              help="Cosine: the step where it starts at --lr (e.g. the step a resumed run "
+              "is at, to fine-tune it on a decay of its own).")
 @click.option("--no-classifier", is_flag=True, help="Model: no letter classifier.")
 @click.option("--ckpt-every", default=500, show_default=True)
 @click.option("--val-every", default=1000, show_default=True)
@@ -96,7 +99,7 @@ def _given_on_command_line(given: dict, renames: dict) -> dict:
 @handle_errors
 def train(data, out, steps, batch, lr, loss, no_surface, alignment, templates, ckpt_every,
           val_every, val_samples, width, seed, device, threads, coords, pool, template_hold,
-          template_decay, time_limit, resume, align_region, lr_schedule, no_classifier,
+          template_decay, time_limit, resume, align_region, lr_schedule, lr_from, no_classifier,
           damage, damage_mix, precision, compile_, distill, distill_weight, condition, blocks,
           passes, recipe):
     """Train the predictor (also under torchrun --nproc_per_node=N)."""
@@ -132,7 +135,7 @@ def train(data, out, steps, batch, lr, loss, no_surface, alignment, templates, c
                   val_samples=val_samples, seed=seed, device=device, threads=threads,
                   time_limit_min=time_limit, template_hold=template_hold,
                   template_decay=template_decay, align_region=align_region,
-                  lr_schedule=lr_schedule, damage=damage, damage_mix=damage_mix,
+                  lr_schedule=lr_schedule, lr_from=lr_from, damage=damage, damage_mix=damage_mix,
                   compile=compile_, distill=distill,
                   distill_weight=distill_weight)
     if precision:
@@ -154,6 +157,9 @@ def train(data, out, steps, batch, lr, loss, no_surface, alignment, templates, c
             check=lambda d: ModelConfig.from_json(json.dumps(d["model"])))
         cfg = TrainConfig(data=str(data), out=str(out), model=ModelConfig.from_json(
             json.dumps(saved["model"])), **kept)
+    if cfg.lr_schedule == "cosine" and cfg.lr_from >= cfg.steps:
+        raise click.BadParameter(f"{cfg.lr_from} is not below --steps ({cfg.steps})",
+                                 param_hint="--lr-from")
     r = run_train(cfg, resume=resume, progress=not Ctx.quiet)
     log(f"trained to step {r['step']} in {r['wall_s']:.0f} s")
 

@@ -58,6 +58,7 @@ class TrainConfig:
     threads: int = 0  # torch threads (0: torch's default)
     time_limit_min: float = 0.0  # stop (with a checkpoint) after this many minutes; 0: none
     lr_schedule: str = "constant"  # "constant" (the paper) or "cosine" (to lr/20 at `steps`)
+    lr_from: int = 0  # the step where the cosine starts at `lr` (a fine-tune of a resumed run)
     damage: float = 0.0  # fraction of input rasters damaged (augment.damage); target stays clean
     damage_mix: float = 0.0  # of those, the fraction given a second damage on top
     # the network's arithmetic: "fp32", or "bf16" (autocast of the network's forward and
@@ -93,12 +94,13 @@ SHIPPED_RECIPE = {
 
 
 def lr_at(cfg: TrainConfig, step: int) -> float:
-    """Learning rate at ``step``: constant, or cosine from ``lr`` down to ``lr/20``."""
+    """Learning rate at ``step``: constant, or cosine from ``lr`` at step ``lr_from`` down
+    to ``lr/20`` at ``steps`` (``lr`` before ``lr_from``)."""
     if cfg.lr_schedule == "constant":
         return cfg.lr
     if cfg.lr_schedule != "cosine":
         raise GlyphvecError(f"lr schedule {cfg.lr_schedule!r}: 'constant' or 'cosine'")
-    f = min(step / max(cfg.steps, 1), 1.0)
+    f = min(max(step - cfg.lr_from, 0) / max(cfg.steps - cfg.lr_from, 1), 1.0)
     return cfg.lr * (0.05 + 0.95 * 0.5 * (1 + math.cos(math.pi * f)))
 
 
