@@ -627,3 +627,17 @@ def test_cosine_from_a_resumed_step(tiny_data, tmp_path):
     lr = state["optimizer"]["param_groups"][0]["lr"]
     want = lr_at(TrainConfig(lr=0.002, steps=6, lr_schedule="cosine", lr_from=3), 5)
     assert abs(lr - want) < 1e-12 and lr < 0.002
+
+
+def test_logged_time_goes_on_across_a_resume(tiny_data, tmp_path):
+    """log.csv's time_s is the run's training time over its sessions: a resumed run's rows
+    go on from the last one instead of starting again from 0."""
+    import csv
+    out = tmp_path / "t"
+    assert _train(tiny_data, out, 3).exit_code == 0
+    first = [float(r["time_s"]) for r in csv.DictReader(open(out / "log.csv"))]
+    assert _train(tiny_data, out, 6, "--resume").exit_code == 0
+    rows = list(csv.DictReader(open(out / "log.csv")))
+    t = [float(r["time_s"]) for r in rows]
+    assert [int(r["step"]) for r in rows] == [2, 3, 4, 6] and t[:2] == first
+    assert t == sorted(t) and t[2] > first[-1]

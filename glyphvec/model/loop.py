@@ -17,7 +17,7 @@ from typing import Callable
 import numpy as np
 import torch
 
-from glyphvec.model.runlog import append_log, plot_log
+from glyphvec.model.runlog import append_log, logged_time, plot_log
 from glyphvec.model.signals import StopSignals
 
 #: mixes a run's seed with a counter (an epoch, a step) into one generator seed
@@ -83,14 +83,17 @@ def run_loop(run: Path, when: Schedule, step: int, best: dict, *,
     ``loss``); ``validate(step, best)`` returns held-out metrics and a line to print (or
     ``({}, None)``), updating ``best``; ``checkpoint(step, best)`` writes the checkpoint.
     Every 10 steps and at each validation a row goes to ``RUN/log.csv``; every
-    ``ckpt_every`` steps and at the end, a checkpoint and ``RUN/loss.png``.  SIGTERM or a
-    first Ctrl-C stop after the step being taken (the checkpoint is then exact); the time
-    limit stops between steps.  ``main``: this process does the I/O (rank 0 under DDP).
+    ``ckpt_every`` steps and at the end, a checkpoint and ``RUN/loss.png``; a row's
+    ``time_s`` goes on from the log's last one on a resume: the run's training time over
+    all its sessions.  SIGTERM or a first Ctrl-C stop after the step being taken (the
+    checkpoint is then exact); the time limit stops between steps.  ``main``: this process
+    does the I/O (rank 0 under DDP).
     Returns ``{"step", "wall_s", **best}``."""
     from tqdm import tqdm
     bar = tqdm(total=when.steps, initial=step, desc=desc, unit="step", file=sys.stderr,
                disable=not progress or not main, dynamic_ncols=True)
     t0 = time.time()
+    before = logged_time(run) if step > 0 and main else 0.0
     stop = StopSignals()
     try:
         while step < when.steps and not stop.now:
@@ -105,7 +108,7 @@ def run_loop(run: Path, when: Schedule, step: int, best: dict, *,
             if not main:
                 continue
             bar.set_postfix(loss=f"{terms['loss']:.4g}")
-            row = {"step": step, "time_s": round(time.time() - t0, 2), **terms}
+            row = {"step": step, "time_s": round(before + time.time() - t0, 2), **terms}
             validated = False
             if step % when.val_every == 0 or step == when.steps:
                 metrics, line = validate(step, best)

@@ -59,6 +59,22 @@ def plot_log(run: Path):
         img.save(tmp, format="PNG")
 
 
+def logged_time(run: Path) -> float:
+    """The last ``time_s`` in ``RUN/log.csv`` (0 without one): where a resumed run's clock
+    goes on from, so that ``time_s`` is the run's training time over all its sessions."""
+    path = run / "log.csv"
+    if not path.exists():
+        return 0.0
+    last = 0.0
+    with open(path, newline="") as f:
+        for row in csv.DictReader(f):
+            try:
+                last = float(row["time_s"])
+            except (KeyError, TypeError, ValueError):
+                pass
+    return last
+
+
 def truncate_log(run: Path, step: int) -> None:
     """Drop log rows past the checkpoint (written after it, before a kill)."""
     path = run / "log.csv"
