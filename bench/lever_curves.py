@@ -1,8 +1,11 @@
 """Validation Chamfer px against training time for paired runs (docs/training.md, levers):
 
-    python bench/lever_curves.py RUN... -o docs/levers.png [--labels a,b,...]
+    python bench/lever_curves.py RUN... -o docs/levers.png [--labels a,b,...] [--from-step S]
 
-Each RUN is a `glyphvec train` folder (its log.csv); the curves share the axes.
+Each RUN is a `glyphvec train` folder (its log.csv); the curves share the axes.  Time is
+the training time the log adds up, where a row's ``time_s`` below the row before it is a
+resumed session's clock starting again (logs written before 2026-12-17's seventh session).
+``--from-step S``: a fine-tune of step S, drawn from its row at S (time 0 there).
 """
 from __future__ import annotations
 
@@ -14,19 +17,36 @@ COLOURS = [(30, 90, 200), (200, 60, 30), (40, 150, 60), (150, 60, 170), (120, 12
            (230, 150, 0), (0, 170, 190), (20, 20, 20), (210, 0, 120)]
 
 
+def elapsed(rows: list[dict], from_step: int = 0) -> list[float | None]:
+    """Training time (s) at each log row since the row at ``from_step`` (None before it),
+    over sessions whose clocks each started at 0."""
+    out, total, last = [], None, 0.0
+    for r in rows:
+        t = float(r["time_s"])
+        if total is not None:
+            total += t - last if t >= last else t
+        elif int(r["step"]) >= from_step:
+            total = 0.0 if from_step else t
+        last = t
+        out.append(total)
+    return out
+
+
 def main() -> None:
     from PIL import Image, ImageDraw
     ap = argparse.ArgumentParser()
     ap.add_argument("runs", nargs="+", type=Path)
     ap.add_argument("-o", "--out", type=Path, required=True)
     ap.add_argument("--labels", default=None)
+    ap.add_argument("--from-step", type=int, default=0)
     args = ap.parse_args()
     labels = args.labels.split(",") if args.labels else [r.name for r in args.runs]
     series = []
     for run in args.runs:
         rows = list(csv.DictReader(open(run / "log.csv")))
-        series.append([(float(r["time_s"]) / 60, float(r["val_chamfer_px"])) for r in rows
-                       if r.get("val_chamfer_px") not in ("", None)])
+        series.append([(t / 60, float(r["val_chamfer_px"]))
+                       for r, t in zip(rows, elapsed(rows, args.from_step))
+                       if t is not None and r.get("val_chamfer_px") not in ("", None)])
     W, H, m = 900, 460, 60
     img = Image.new("RGB", (W, H), "white")
     d = ImageDraw.Draw(img)
