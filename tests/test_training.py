@@ -618,6 +618,10 @@ def test_cosine_from_a_resumed_step(tiny_data, tmp_path):
     r = _train(tiny_data, out, 6, "--lr-schedule", "cosine", "--lr-from", 6, "--resume")
     assert r.exit_code == 2 and "--lr-from" in r.output
     assert (out / "config.json").read_text() == before
+    # and on a schedule it does not change (the run's own is constant)
+    r = _train(tiny_data, out, 6, "--lr-from", 3, "--resume")
+    assert r.exit_code == 2 and "--lr-schedule cosine" in r.output
+    assert (out / "config.json").read_text() == before
     r = _train(tiny_data, out, 6, "--lr", "0.002", "--lr-schedule", "cosine", "--lr-from", 3,
                "--resume")
     assert r.exit_code == 0, r.output

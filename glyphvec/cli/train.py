@@ -157,6 +157,9 @@ def train(data, out, steps, batch, lr, loss, no_surface, alignment, templates, c
             check=lambda d: ModelConfig.from_json(json.dumps(d["model"])))
         cfg = TrainConfig(data=str(data), out=str(out), model=ModelConfig.from_json(
             json.dumps(saved["model"])), **kept)
+    if "lr_from" in given and cfg.lr_schedule != "cosine":
+        raise click.BadParameter("only with --lr-schedule cosine (the run's schedule is "
+                                 f"{cfg.lr_schedule})", param_hint="--lr-from")
     if cfg.lr_schedule == "cosine" and cfg.lr_from >= cfg.steps:
         raise click.BadParameter(f"{cfg.lr_from} is not below --steps ({cfg.steps})",
                                  param_hint="--lr-from")
