@@ -1,0 +1,46 @@
+"""bench/ scripts whose figures the docs quote: their arithmetic on small made-up inputs."""
+from __future__ import annotations
+
+import importlib.util
+from pathlib import Path
+
+import pytest
+
+BENCH = Path(__file__).resolve().parent.parent / "bench"
+
+
+def load(name: str):
+    spec = importlib.util.spec_from_file_location(name, BENCH / f"{name}.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+def result(faces: dict[str, dict[str, tuple[float, float]]]) -> dict:
+    return {"fonts": [{"file": f"/fonts/{name}", "face": 0, "location": {},
+                       "glyphs": {c: {"chamfer_px": px, "iou": iou} for c, (px, iou) in g.items()}}
+                      for name, g in faces.items()]}
+
+
+def test_compare_eval_counts_the_same_glyphs_and_leaves_out_the_first_runs_worst():
+    ce = load("compare_eval")
+    base = result({"good.ttf": {"A": (0.5, 0.96), "B": (1.0, 0.90)},
+                   "bad.ttf": {"A": (4.0, 0.30), "B": (6.0, 0.20)},
+                   "gone.ttf": {"A": (0.1, 0.99)}})          # not in the candidate
+    cand = result({"good.ttf": {"A": (0.4, 0.97), "B": (1.2, 0.89), "C": (9.0, 0.1)},
+                   "bad.ttf": {"A": (3.0, 0.40), "B": (6.0, 0.20)}})
+    r = ce.compare(base, cand, worst=1)
+    assert (r["faces"], r["glyphs"]) == (2, 4)                # C and gone.ttf are not shared
+    assert r["base"]["mean_px"] == pytest.approx((0.5 + 1.0 + 4.0 + 6.0) / 4)
+    assert r["cand"]["mean_px"] == pytest.approx((0.4 + 1.2 + 3.0 + 6.0) / 4)
+    assert r["base"]["median_px"] == pytest.approx(2.5)
+    assert r["base"]["within_075"] == pytest.approx(0.25)
+    assert r["cand"]["iou_095"] == pytest.approx(0.25)
+    # the first run's worst face is left out of both, whatever the second makes of it
+    assert r["left_out"] == ["bad.ttf"]
+    assert r["base"]["kept_px"] == pytest.approx(0.75)
+    assert r["cand"]["kept_px"] == pytest.approx(0.8)
+    assert r["cand"]["kept_iou"] == pytest.approx(0.93)
+    assert (r["glyphs_better"], r["glyphs_worse"]) == (2, 1)  # bad.ttf's B is level
+    assert (r["faces_better"], r["faces_worse"]) == (1, 1)
+    assert r["moves"][0][1] == "bad.ttf" and r["moves"][-1][1] == "good.ttf"
