@@ -76,7 +76,9 @@ def main() -> None:
                 args.worst)
     a, b = r["base"], r["cand"]
     print(f"{r['faces']} faces, {r['glyphs']} glyphs scored in both\n")
-    print(f"| one pass | {args.base.name} | {args.cand.name} |\n| --- | --- | --- |")
+    names = ((args.base.name, args.cand.name) if args.base.name != args.cand.name
+             else (str(args.base), str(args.cand)))
+    print(f"| one pass | {names[0]} | {names[1]} |\n| --- | --- | --- |")
     print(f"| mean px / IoU | {a['mean_px']:.3f} / {a['mean_iou']:.4f} "
           f"| {b['mean_px']:.3f} / {b['mean_iou']:.4f} |")
     print(f"| median glyph px / IoU | {a['median_px']:.3f} / {a['median_iou']:.3f} "
