@@ -44,3 +44,23 @@ def test_compare_eval_counts_the_same_glyphs_and_leaves_out_the_first_runs_worst
     assert (r["glyphs_better"], r["glyphs_worse"]) == (2, 1)  # bad.ttf's B is level
     assert (r["faces_better"], r["faces_worse"]) == (1, 1)
     assert r["moves"][0][1] == "bad.ttf" and r["moves"][-1][1] == "good.ttf"
+
+
+def test_compare_repair_matches_rows_and_drops_the_most_worse():
+    cr = load("compare_repair")
+
+    def rows(values):
+        return [{"face": "/f/A.ttf", "letter": c, "condition": cond, "glyphvec repair": v}
+                for (c, cond), v in values.items()]
+    base = rows({("A", "clean"): 0.10, ("B", "clean"): 0.20, ("C", "clean"): 0.30,
+                 ("A", "cut"): 1.00})
+    cand = rows({("A", "clean"): 0.10, ("B", "clean"): 0.10, ("C", "clean"): 0.90,
+                 ("A", "cut"): 0.50, ("B", "cut"): 9.0})          # B cut: not in the base
+    r = cr.compare(base, cand, by=0.005, drop=1)
+    assert list(r) == ["clean", "cut"]
+    c = r["clean"]
+    assert c["n"] == 3 and (c["better"], c["worse"]) == (1, 1)   # A is level
+    assert c["diff"] == pytest.approx((0.0 - 0.1 + 0.6) / 3)
+    assert c["diff_kept"] == pytest.approx((0.0 - 0.1) / 2)      # without C, most worse
+    assert c["most_worse"] == [("/f/A.ttf", "C", 0.30, 0.90)]
+    assert r["cut"]["n"] == 1 and r["cut"]["diff"] == pytest.approx(-0.5)
