@@ -64,3 +64,12 @@ def test_compare_repair_matches_rows_and_drops_the_most_worse():
     assert c["diff_kept"] == pytest.approx((0.0 - 0.1) / 2)      # without C, most worse
     assert c["most_worse"] == [("/f/A.ttf", "C", 0.30, 0.90)]
     assert r["cut"]["n"] == 1 and r["cut"]["diff"] == pytest.approx(-0.5)
+
+
+def test_face_sheet_counts_contours_against_template_loops():
+    from types import SimpleNamespace as NS
+    fs = load("face_sheet")
+    topologies = {"A": NS(n_loops=2), "I": NS(n_loops=1)}
+    samples = [NS(char="A", outline=NS(contours=[0, 1, 2, 3])),   # ruled lines: 4 contours
+               NS(char="I", outline=NS(contours=[0]))]
+    assert fs.contour_counts(samples, topologies) == (2.5, 1.5, 1)
