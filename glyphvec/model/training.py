@@ -84,9 +84,10 @@ class TrainConfig:
 
 # The settings the shipped predictor was trained with up to step 38,000 (docs/model-card.md),
 # for `glyphvec train --recipe shipped`: training fields, then the model's.  The run itself
-# changed --steps and --damage on its way (warm restarts), and its last 5,272 steps were a
-# fine-tune (--loss both --lr 2e-5 --lr-from 38000: runs/film-v2/config.json), so a single
-# run with these settings is the recipe, not a copy of the shipped run.
+# changed --steps and --damage on its way (warm restarts), and from step 38,000 on it was
+# fine-tuned with --loss both on decays of their own (--lr-from; the last one's settings are
+# runs/film-v2/config.json), so a single run with these settings is the recipe, not a copy
+# of the shipped run.
 SHIPPED_RECIPE = {
     "train": dict(lr=3e-4, lr_schedule="cosine", alignment=False, template_hold=100,
                   template_decay=100.0, damage=0.5, damage_mix=0.5),
