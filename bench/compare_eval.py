@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -43,8 +44,10 @@ def compare(base: dict, cand: dict, worst: int = 5) -> dict:
     by_base = sorted(faces, key=lambda k: face_mean(a, k), reverse=True)
     kept = by_base[worst:]
     out = {"faces": len(faces), "glyphs": sum(len(p) for p in pairs.values())}
+    chamfers = {}
     for name, t in (("base", a), ("cand", b)):
         ch, iou = arrays(t, faces)
+        chamfers[name] = ch
         ch_k, iou_k = arrays(t, kept)
         out[name] = {"mean_px": float(ch.mean()), "mean_iou": float(iou.mean()),
                      "median_px": float(np.median(ch)), "median_iou": float(np.median(iou)),
@@ -52,8 +55,7 @@ def compare(base: dict, cand: dict, worst: int = 5) -> dict:
                      "iou_095": float(np.mean(iou >= 0.95)),
                      "kept_px": float(ch_k.mean()) if len(ch_k) else float("nan"),
                      "kept_iou": float(iou_k.mean()) if len(iou_k) else float("nan")}
-    cha, _ = arrays(a, faces)
-    chb, _ = arrays(b, faces)
+    cha, chb = chamfers["base"], chamfers["cand"]
     out["glyphs_better"] = int(np.sum(chb < cha))
     out["glyphs_worse"] = int(np.sum(chb > cha))
     moves = [(face_mean(b, k) - face_mean(a, k), k) for k in faces]
@@ -65,6 +67,14 @@ def compare(base: dict, cand: dict, worst: int = 5) -> dict:
     return out
 
 
+def read(path: Path):
+    """A JSON file, or exit 1 with one line naming it."""
+    try:
+        return json.loads(path.read_text())
+    except (OSError, ValueError) as e:
+        sys.exit(f"bench/{Path(sys.argv[0]).name}: {path}: cannot read a JSON file ({e})")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("base", type=Path)
@@ -72,8 +82,11 @@ def main() -> None:
     ap.add_argument("--worst", type=int, default=5)
     ap.add_argument("--show", type=int, default=5)
     args = ap.parse_args()
-    r = compare(json.loads(args.base.read_text()), json.loads(args.cand.read_text()),
-                args.worst)
+    try:
+        r = compare(read(args.base), read(args.cand), args.worst)
+    except (KeyError, TypeError) as e:
+        sys.exit(f"bench/compare_eval.py: {args.base} or {args.cand}: not the JSON of "
+                 f"`glyphvec eval --json` (no {e})")
     a, b = r["base"], r["cand"]
     print(f"{r['faces']} faces, {r['glyphs']} glyphs scored in both\n")
     names = ((args.base.name, args.cand.name) if args.base.name != args.cand.name

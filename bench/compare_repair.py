@@ -11,10 +11,14 @@ those glyphs.  Rows are matched by face, letter and condition.
 from __future__ import annotations
 
 import argparse
-import json
+import sys
 from pathlib import Path
 
 import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+from compare_eval import read  # noqa: E402
 
 
 def compare(base: list[dict], cand: list[dict], method: str = "glyphvec repair",
@@ -42,8 +46,11 @@ def main() -> None:
     ap.add_argument("--by", type=float, default=0.005)
     ap.add_argument("--drop", type=int, default=3)
     args = ap.parse_args()
-    r = compare(json.loads(args.base.read_text()), json.loads(args.cand.read_text()),
-                args.method, args.by, args.drop)
+    try:
+        r = compare(read(args.base), read(args.cand), args.method, args.by, args.drop)
+    except (KeyError, TypeError) as e:
+        sys.exit(f"bench/compare_repair.py: {args.base} or {args.cand}: not the JSON of "
+                 f"`bench/repair.py --json` with --method {args.method!r} (no {e})")
     print(f"{args.method}, mean Chamfer px: {args.base} → {args.cand}\n")
     print(f"| condition | glyphs | mean | difference | better / worse by > {args.by} px "
           f"| difference without the {args.drop} most worse | most worse |")

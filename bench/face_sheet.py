@@ -20,6 +20,7 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 from glyphvec.apps.predict import Predictor  # noqa: E402
+from glyphvec.errors import GlyphvecError  # noqa: E402
 from glyphvec.inputs.canvas import sample_letters  # noqa: E402
 from glyphvec.inputs.fonts import FontSource  # noqa: E402
 
@@ -43,7 +44,10 @@ def main() -> None:
     ap.add_argument("--model", default=None)
     ap.add_argument("--tile", type=int, default=80)
     args = ap.parse_args()
-    pred = Predictor(args.model)
+    try:
+        pred = Predictor(args.model)
+    except GlyphvecError as e:
+        sys.exit(f"bench/face_sheet.py: {e}")
     t, head, left = args.tile, 16, 150
     im = Image.new("RGB", (left + 2 * t * len(args.letters), head + t * len(args.fonts)),
                    "white")
@@ -52,7 +56,12 @@ def main() -> None:
     print("| face | contours per glyph (source) | loops per glyph (templates) "
           "| glyphs with more contours than loops |\n| --- | --- | --- | --- |")
     for row, path in enumerate(args.fonts):
-        samples, _ = sample_letters(FontSource(path), AZ, report_missing=False)
+        try:
+            samples, _ = sample_letters(FontSource(path), AZ, report_missing=False)
+        except GlyphvecError as e:  # nothing is written before the sheet is whole
+            sys.exit(f"bench/face_sheet.py: {e}")
+        if not samples:
+            sys.exit(f"bench/face_sheet.py: {path}: no glyph of A-Z to show")
         src, tpl, more = contour_counts(samples, pred.topologies)
         print(f"| {path.name} | {src:.2f} | {tpl:.2f} | {more} of {len(samples)} |")
         shown = [s for s in samples if s.char in args.letters]
