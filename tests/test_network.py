@@ -9,7 +9,8 @@ from glyphvec.model.network import GlyphNet, ModelConfig, load_weights, n_params
 @pytest.mark.parametrize("coords,pool,condition,passes", [
     (False, "avg", "onehot", 1), (True, "flatten", "onehot", 1),
     (False, "keypoints", "onehot", 1), (False, "avg", "film", 1),
-    (False, "keypoints", "film", 1), (False, "avg", "onehot", 2)])
+    (False, "keypoints", "film", 1), (False, "avg", "onehot", 2),
+    (False, "spatial", "film", 1)])
 def test_untrained_model_outputs_its_templates(coords, pool, condition, passes):
     m = GlyphNet(ModelConfig(widths=(8, 16), blocks=(1, 2), coords=coords, pool=pool,
                              condition=condition, keypoints=8, embed=16,
@@ -145,3 +146,58 @@ def test_a_second_pass_sees_a_drawing_of_the_first_and_corrects_it(tmp_path):
     assert back.cfg.passes == 2
     assert np.allclose(back(x, torch.tensor([0, 14]))["points"].detach().numpy(),
                        out["points"].detach().numpy())
+
+
+def _trained_like(cfg, seed=0):
+    """A model of ``cfg`` with every weight random (zero-initialised heads would hide a
+    growth that forgets them)."""
+    torch.manual_seed(seed)
+    m = GlyphNet(cfg)
+    with torch.no_grad():
+        for p in m.parameters():
+            p.normal_(0, 0.05)
+    return m.eval()
+
+
+@pytest.mark.parametrize("grow", [dict(pool="spatial"), dict(hidden=48),
+                                  dict(pool="spatial", hidden=40), dict(blocks=(2, 2))])
+def test_a_grown_model_starts_computing_what_its_source_does(grow):
+    """Lever e without starting over: a model with parts added (the spatial pool, a wider
+    hidden layer, another residual block) given a trained model's weights computes what
+    that model does, and its new parts are there to train."""
+    from dataclasses import replace
+    from glyphvec.model.network import grow_from
+    cfg = ModelConfig(widths=(8, 16), blocks=(1, 1), condition="film", embed=16, hidden=32)
+    src = _trained_like(cfg)
+    m = GlyphNet(replace(cfg, **grow))
+    notes = grow_from(m, src)
+    m.eval()
+    x, letters = torch.rand(3, 1, 128, 128), torch.tensor([0, 1, 14])
+    with torch.no_grad():
+        a, b = src(x, letters), m(x, letters)
+    assert notes and n_params(m) > n_params(src)
+    assert torch.allclose(a["points"], b["points"], atol=1e-5)
+    assert torch.allclose(a["strokes"], b["strokes"], atol=1e-6)
+    # the new parts learn: a loss on the output reaches them
+    m.train()
+    out = m(x, letters)
+    (out["points"].square().sum() + out["strokes"].sum()).backward()
+    new = [k for k, p in m.named_parameters() if k not in dict(src.named_parameters())
+           or p.shape != dict(src.named_parameters())[k].shape]
+    assert new and all(dict(m.named_parameters())[k].grad is not None for k in new)
+    assert any(dict(m.named_parameters())[k].grad.abs().sum() > 0 for k in new)
+
+
+def test_growth_refuses_what_would_change_the_model():
+    from dataclasses import replace
+    from glyphvec.model.network import grow_from
+    cfg = ModelConfig(widths=(8, 16), blocks=(1, 1), condition="film", embed=16, hidden=32)
+    src = _trained_like(cfg)
+    for other, word in [(dict(widths=(8, 24)), "cannot grow"), (dict(hidden=16), "cannot grow"),
+                        (dict(condition="onehot"), "condition"),
+                        (dict(alphabet="ABC"), "alphabet")]:
+        with pytest.raises(GlyphvecError, match=word):
+            grow_from(GlyphNet(replace(cfg, **other)), src)
+    keyed = _trained_like(replace(cfg, pool="keypoints", keypoints=4))
+    with pytest.raises(GlyphvecError, match="lacks"):
+        grow_from(GlyphNet(cfg), keyed)

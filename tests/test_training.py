@@ -509,6 +509,41 @@ def test_film_keypoint_runs_resume_exactly_and_bad_blocks_are_refused(tiny_data,
     assert r.exit_code == 2 and "--blocks" in r.output and not bad.exists()
 
 
+def test_init_starts_a_new_run_from_a_model_file_grown(tiny_data, tmp_path):
+    """--init: a new run starts from a model file's weights, with the spatial pool added;
+    the run records which file and resumes exactly. With --resume, or from a file that is not a model, it is refused."""
+    from glyphvec.model.network import load_weights
+    src = tmp_path / "src"
+    assert _train(tiny_data, src, 4, "--condition", "film").exit_code == 0
+    model = src / "model.safetensors"
+    opts = ("--condition", "film", "--init", model, "--pool", "spatial",
+            "--template-alpha", 0, "--lr", 1e-5)
+    a, b = tmp_path / "a", tmp_path / "b"
+    r = _train(tiny_data, a, 4, *opts)
+    assert r.exit_code == 0, r.output
+    cfg = json.loads((a / "config.json").read_text())
+    assert cfg["init"] == "model.safetensors" and cfg["model"]["pool"] == "spatial"
+    assert len(cfg["init_sha256"]) == 64 and cfg["template_alpha"] == 0
+    grown = load_weights(a / "model.safetensors")
+    assert "reduce.weight" in grown.state_dict()
+    assert not np.allclose(grown.state_dict()["fc.weight"][:, -8:].numpy(), 0)  # it learned
+    assert _train(tiny_data, b, 2, *opts).exit_code == 0
+    assert _train(tiny_data, b, 4, "--resume").exit_code == 0
+    wa, wb = load_file(a / "model.safetensors"), load_file(b / "model.safetensors")
+    for k in wa:
+        assert np.array_equal(wa[k].numpy(), wb[k].numpy()), k
+    r = _train(tiny_data, b, 6, "--resume", "--init", model)
+    assert r.exit_code == 2 and "--init" in r.output
+    junk = tmp_path / "junk.safetensors"
+    junk.write_bytes(b"not a model")
+    bad = tmp_path / "bad"
+    r = _train(tiny_data, bad, 2, "--init", junk)
+    assert r.exit_code == 1 and "junk.safetensors" in r.output
+    assert len(r.output.splitlines()) == 1 and not bad.exists()
+    r = _train(tiny_data, bad, 2, "--init", model)  # onehot model from a film file
+    assert r.exit_code == 1 and "condition" in r.output and not bad.exists()
+
+
 def test_recipe_shipped_trains_the_shipped_network_and_typed_options_win(tiny_data, tmp_path):
     """`--recipe shipped` gives a new run the shipped model's network and training settings;
     an option typed beside it wins; the paper's defaults stay the default; a run that exists

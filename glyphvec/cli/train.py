@@ -58,9 +58,10 @@ def _given_on_command_line(given: dict, renames: dict) -> dict:
 @click.option("--device", default="auto", show_default=True, help="auto, cpu, cuda, cuda:N")
 @click.option("--threads", default=0, help="torch threads (0: default).")
 @click.option("--coords", is_flag=True, help="Model: add x, y input channels (CoordConv).")
-@click.option("--pool", type=click.Choice(["avg", "flatten", "keypoints"]), default="avg",
-              show_default=True, help="Model: global average pool, flatten the last map, or "
-              "the average beside soft-argmax keypoints of the map before it.")
+@click.option("--pool", type=click.Choice(["avg", "flatten", "keypoints", "spatial"]),
+              default="avg", show_default=True, help="Model: global average pool, flatten "
+              "the last map, the average beside soft-argmax keypoints of the map before it, "
+              "or the average beside the last map reduced to 32 channels and flattened.")
 @click.option("--condition", type=click.Choice(["onehot", "film"]), default="onehot",
               show_default=True, help="Model: the letter as one-hot input planes (the "
               "paper), or an embedding scaling and shifting each stage's output.")
@@ -95,13 +96,22 @@ def _given_on_command_line(given: dict, renames: dict) -> dict:
               show_default=True, help="Defaults of a new run: the paper's, or those the "
               "shipped model was trained with (FiLM, stages 48-224, cosine lr 3e-4, no "
               "alignment, damaged inputs; docs/model-card.md). Options given still win.")
+@click.option("--init", "init", default=None,
+              type=click.Path(exists=True, dir_okay=False, path_type=Path),
+              help="Start a new run from this model file's weights (the model may add parts "
+              "to it: a wider hidden layer, --pool spatial from avg, more blocks; it starts "
+              "computing what the file does).")
+@click.option("--template-alpha", default=10.0, show_default=True,
+              help="Weight of the template term at the start (0: none, e.g. with --init).")
+@click.option("--hidden", default=256, show_default=True, type=click.IntRange(1),
+              help="Model: units of the fully connected layer.")
 @click.option("--resume", is_flag=True, help="Continue the run in --out.")
 @handle_errors
 def train(data, out, steps, batch, lr, loss, no_surface, alignment, templates, ckpt_every,
           val_every, val_samples, width, seed, device, threads, coords, pool, template_hold,
           template_decay, time_limit, resume, align_region, lr_schedule, lr_from, no_classifier,
           damage, damage_mix, precision, compile_, distill, distill_weight, condition, blocks,
-          passes, recipe):
+          passes, recipe, init, template_alpha, hidden):
     """Train the predictor (also under torchrun --nproc_per_node=N)."""
     from glyphvec.model.checkpoint import resumed_settings
     from glyphvec.model.network import ModelConfig
@@ -110,8 +120,11 @@ def train(data, out, steps, batch, lr, loss, no_surface, alignment, templates, c
     if recipe != "paper" and resume and (out / "config.json").exists():
         raise click.UsageError("--recipe sets up a new run; --resume continues with the "
                                "run's own settings (give the options to change instead)")
+    if init is not None and resume:
+        raise click.UsageError("--init starts a new run from a model file; --resume "
+                               "continues the run in --out")
     mc = ModelConfig(templates=templates, coords=coords, pool=pool, condition=condition,
-                     passes=passes, classifier=not no_classifier)
+                     passes=passes, classifier=not no_classifier, hidden=hidden)
     if recipe == "shipped":
         m = SHIPPED_RECIPE["model"]
         if "condition" not in given:
@@ -137,7 +150,8 @@ def train(data, out, steps, batch, lr, loss, no_surface, alignment, templates, c
                   template_decay=template_decay, align_region=align_region,
                   lr_schedule=lr_schedule, lr_from=lr_from, damage=damage, damage_mix=damage_mix,
                   compile=compile_, distill=distill,
-                  distill_weight=distill_weight)
+                  distill_weight=distill_weight, template_alpha=template_alpha,
+                  init=str(init) if init else "")
     if precision:
         fields["precision"] = precision
     if recipe == "shipped":
@@ -147,7 +161,7 @@ def train(data, out, steps, batch, lr, loss, no_surface, alignment, templates, c
         # the run's own settings, except what this command line says explicitly (e.g. more
         # --steps, another --lr or --time-limit); the model, seed and template schedule
         # cannot change
-        fixed = {"seed", "template_hold", "template_decay"}
+        fixed = {"seed", "template_hold", "template_decay", "template_alpha"}
         explicit = _given_on_command_line(
             {k: v for k, v in fields.items() if k not in fixed},
             {"time_limit": "time_limit_min", "no_surface": "surface",

@@ -45,8 +45,11 @@ class ModelConfig:
     coords: bool = False  # add x, y coordinate channels to the input (CoordConv)
     pool: str = "avg"  # "avg" (global average, as ResNet), "flatten" (keeps the layout) or
     # "keypoints": the average beside the soft-argmax positions of `keypoints` heatmaps
-    # drawn on the last stage but one (where things are, issue 19 lever b)
+    # drawn on the last stage but one (where things are, issue 19 lever b);
+    # "spatial": the average beside the last map itself, reduced by a 1×1 convolution to
+    # `spatial` channels and flattened (the layout kept at a size the file can afford)
     keypoints: int = 64
+    spatial: int = 32
     condition: str = "onehot"  # "onehot": the letter as L broadcast input planes (the
     # paper); "film": an embedding scaling and shifting every stage's output (lever c)
     embed: int = 64  # size of the letter embedding for "film"
@@ -71,6 +74,7 @@ class ModelConfig:
         d.setdefault("condition", "onehot")
         d.setdefault("embed", 64)
         d.setdefault("passes", 1)  # ... and from before lever d
+        d.setdefault("spatial", 32)  # ... and from before the spatial pool
         return cls(**d)
 
 
@@ -136,6 +140,8 @@ class ResClassifier(nn.Module):
         return self.body(self.pool(image))
 
 
+POOLS = ("avg", "flatten", "keypoints", "spatial")
+
 CLASSIFIERS = {"conv4": LetterClassifier, "res": ResClassifier}
 
 
@@ -167,8 +173,8 @@ class GlyphNet(nn.Module):
         super().__init__()
         self.cfg = cfg
         L = len(cfg.alphabet)
-        if cfg.pool not in ("avg", "flatten", "keypoints"):
-            raise GlyphvecError(f"pool {cfg.pool!r}: one of avg, flatten, keypoints")
+        if cfg.pool not in POOLS:
+            raise GlyphvecError(f"pool {cfg.pool!r}: one of {', '.join(POOLS)}")
         if cfg.condition not in ("onehot", "film"):
             raise GlyphvecError(f"condition {cfg.condition!r}: one of onehot, film")
         film = cfg.condition == "film"
@@ -200,6 +206,11 @@ class GlyphNet(nn.Module):
             n_in += 2 * cfg.keypoints
         if film:
             n_in += cfg.embed
+        if cfg.pool == "spatial":
+            # last in the fully connected layer's input, so that a model grown from an
+            # "avg" one (`grow_from`) keeps its columns and starts as that model
+            self.reduce = nn.Conv2d(cin, cfg.spatial, 1)
+            n_in += cfg.spatial * side * side
         self.fc = nn.Linear(n_in, cfg.hidden)
         self.head_points = nn.Linear(cfg.hidden, cfg.max_curves * 4)
         self.head_strokes = nn.Linear(cfg.hidden, cfg.max_curves)
@@ -312,6 +323,8 @@ class GlyphNet(nn.Module):
             extra.append(self._soft_argmax(self.heat(maps[-2])).to(h.dtype))
         if film:
             extra.append(emb.to(h.dtype))
+        if self.cfg.pool == "spatial":
+            extra.append(self.reduce(f).flatten(1))
         if extra:
             h = torch.cat([h] + extra, 1)
         h = F.relu(self.fc(h))
@@ -381,6 +394,63 @@ def pick_device(name: str = "auto") -> torch.device:
     if dev.type == "cuda" and not torch.cuda.is_available():
         raise GlyphvecError(f"--device {name}: CUDA is not available on this machine")
     return dev
+
+
+#: settings a model grown from another must share with it (the rest may only add to it)
+GROW_SAME = ("res", "alphabet", "templates", "max_curves", "max_stroke", "coords", "condition",
+             "embed", "passes", "placement")
+
+
+def grow_from(model: GlyphNet, source: GlyphNet) -> list[str]:
+    """Load ``source``'s weights into ``model``, a model of the same design with parts
+    added, so that it computes what ``source`` does (issue 19, lever e without starting over):
+
+    - tensors of the same name and shape are copied;
+    - a fully connected layer with more inputs keeps its columns and gets zero weights for
+      the new ones (an "avg" model grown to "spatial", whose flattened map comes last); one
+      with more outputs keeps its rows, the new ones initialised as usual, and the layer
+      after it gets zero columns for them (a wider ``hidden``);
+    - parts the source lacks keep their initialisation, except a new residual block, whose
+      last batch norm starts at zero: the block passes its input through.
+
+    Anything else (a source part the model lacks, a convolution of another width, another
+    letter set) is refused.  Returns a line per tensor that was not copied as it was."""
+    for key in GROW_SAME:
+        a, b = getattr(source.cfg, key), getattr(model.cfg, key)
+        if a != b:
+            raise GlyphvecError(f"the model to start from has {key} {a!r}, this one {b!r}")
+    src, dst = source.state_dict(), model.state_dict()
+    missing = sorted(set(src) - set(dst))
+    if missing:
+        raise GlyphvecError(f"the model to start from has parts this one lacks "
+                            f"({', '.join(missing[:4])}{' …' if len(missing) > 4 else ''})")
+    notes, out = [], {}
+    for key, t in dst.items():
+        if key not in src:
+            t = t.clone()
+            if key.startswith("stages.") and key.endswith(".b2.weight"):
+                t.zero_()
+            notes.append(f"{key}: new")
+            out[key] = t
+            continue
+        s = src[key]
+        if s.shape == t.shape:
+            out[key] = s.clone()
+            continue
+        grows = s.dim() == t.dim() and all(a <= b for a, b in zip(s.shape, t.shape))
+        if not grows or s.dim() > 2:
+            raise GlyphvecError(f"{key}: cannot grow {tuple(s.shape)} to {tuple(t.shape)} "
+                                f"(only fully connected layers can)")
+        t = t.clone()
+        if s.dim() == 2:
+            t[:, s.shape[1]:] = 0  # new inputs start unheard
+            t[:s.shape[0], :s.shape[1]] = s
+        else:
+            t[:s.shape[0]] = s
+        notes.append(f"{key}: {tuple(s.shape)} → {tuple(t.shape)}")
+        out[key] = t
+    model.load_state_dict(out)
+    return notes
 
 
 def combine(predictor, classifier):

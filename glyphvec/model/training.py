@@ -69,6 +69,8 @@ class TrainConfig:
     distill: str = ""  # a self-distillation set of the dataset (glyphvec dataset distill)
     distill_weight: float = 1.0  # weight of the point loss to its targets (canvas units²)
     compile: bool = False  # torch.compile the network (a one-off compile of ~40 s here)
+    init: str = ""  # a new run starts from this model file's weights (network.grow_from)
+    init_sha256: str = ""  # ... recorded by the run: which file it was
     model: ModelConfig = field(default_factory=ModelConfig)
 
     def to_dict(self) -> dict:
@@ -77,6 +79,7 @@ class TrainConfig:
         lies (a resume takes both from its command line)."""
         d = asdict(self)
         d["data"] = Path(self.data).name
+        d["init"] = Path(self.init).name if self.init else ""
         del d["out"]
         d["model"] = json.loads(self.model.to_json())
         return d
@@ -283,6 +286,21 @@ def validate(model, data: GlyphData, cfg: TrainConfig, grid, res, device, step) 
     return res_
 
 
+def start_from(model: GlyphNet, cfg: TrainConfig) -> list[str]:
+    """``model`` given the weights of the model file ``cfg.init`` (grown where the model
+    has more parts: :func:`glyphvec.model.network.grow_from`); records the file's sha256 in
+    ``cfg``.  Returns what was not copied as it was."""
+    from glyphvec.files import sha256_file
+    from glyphvec.model.network import grow_from, load_weights
+    source = load_weights(cfg.init)
+    try:
+        notes = grow_from(model, source)
+    except GlyphvecError as e:
+        raise GlyphvecError(f"cannot start from it: {e.message}", cfg.init) from None
+    cfg.init_sha256 = sha256_file(cfg.init)
+    return notes
+
+
 def train(cfg: TrainConfig, resume: bool = False, progress: bool = True) -> dict:
     world = int(os.environ.get("WORLD_SIZE", "1"))
     rank = int(os.environ.get("RANK", "0"))
@@ -313,7 +331,10 @@ def train(cfg: TrainConfig, resume: bool = False, progress: bool = True) -> dict
         cfg.model = replace(cfg.model, alphabet=data.alphabet)  # the model follows the data
     res = int(data.meta["field_res"])
     grid = torch.tensor(pixel_grid(res), device=device)
-    model = GlyphNet(cfg.model).to(device)
+    model = GlyphNet(cfg.model)
+    if cfg.init and not resume:
+        grown = start_from(model, cfg)
+    model = model.to(device)
     opt = torch.optim.Adam(model.parameters(), lr=cfg.lr)
     batches = Batches(data, cfg.batch, cfg.seed, rank, world)
     if rank == 0:  # only once the inputs are known to be good: no empty folder on bad input
@@ -330,6 +351,9 @@ def train(cfg: TrainConfig, resume: bool = False, progress: bool = True) -> dict
         print(f"glyphvec train: {len(data)} train / {len(val)} val glyphs, "
               f"{n_params(model)} parameters, device {device}, world {world}, "
               f"from step {step}", file=sys.stderr, flush=True)
+        if cfg.init and not resume:
+            print(f"glyphvec train: weights from {cfg.init} (sha256 {cfg.init_sha256[:12]})"
+                  + "".join(f"\n  {n}" for n in grown), file=sys.stderr, flush=True)
     model.train()
     step_cfg = replace(cfg, precision=precision)
     if rank == 0:
