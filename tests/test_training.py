@@ -66,8 +66,15 @@ def test_ctrl_c_finishes_the_step_then_resume_is_exact(tiny_data, tmp_path, monk
     finally:
         signal.signal(signal.SIGINT, before)
     monkeypatch.setattr(T, "compute_loss", real)
+    import csv
+    rows = list(csv.DictReader(open(b / "log.csv")))  # the stop's step has its row: the
+    assert [r["step"] for r in rows] == ["4"]  # training time up to the stop is kept
+    stopped_at = float(rows[0]["time_s"])
+    assert stopped_at > 0
     r = _train(tiny_data, b, 6, "--resume")
     assert r.exit_code == 0, r.output
+    rows = list(csv.DictReader(open(b / "log.csv")))
+    assert [r["step"] for r in rows][:2] == ["4", "6"] and float(rows[1]["time_s"]) > stopped_at
     wa, wb = load_file(a / "model.safetensors"), load_file(b / "model.safetensors")
     for k in wa:
         assert np.array_equal(wa[k].numpy(), wb[k].numpy()), k

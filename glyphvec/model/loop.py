@@ -82,7 +82,7 @@ def run_loop(run: Path, when: Schedule, step: int, best: dict, *,
     ``train_step(step)`` takes one optimisation step and returns its logged terms (with
     ``loss``); ``validate(step, best)`` returns held-out metrics and a line to print (or
     ``({}, None)``), updating ``best``; ``checkpoint(step, best)`` writes the checkpoint.
-    Every 10 steps and at each validation a row goes to ``RUN/log.csv``; every
+    Every 10 steps, at each validation and at a stop a row goes to ``RUN/log.csv``; every
     ``ckpt_every`` steps and at the end, a checkpoint and ``RUN/loss.png``; a row's
     ``time_s`` goes on from the log's last one on a resume: the run's training time over
     all its sessions.  SIGTERM or a first Ctrl-C stop after the step being taken (the
@@ -95,6 +95,7 @@ def run_loop(run: Path, when: Schedule, step: int, best: dict, *,
     t0 = time.time()
     before = logged_time(run) if step > 0 and main else 0.0
     stop = StopSignals()
+    row, logged = None, step  # the last step's row, and the last step with a row in the log
     try:
         while step < when.steps and not stop.now:
             if when.time_limit_min and time.time() - t0 > 60 * when.time_limit_min:
@@ -118,12 +119,15 @@ def run_loop(run: Path, when: Schedule, step: int, best: dict, *,
                     validated = True
             if step % 10 == 0 or validated:
                 append_log(run, row)
+                logged = step
             if step % when.ckpt_every == 0:
                 checkpoint(step, best)
                 plot_log(run)
         # reached only between steps (a second Ctrl-C or an error leaves the last
         # checkpoint as it is: the state may be half-way through a step)
         if main:
+            if row is not None and logged < step:  # a stop between the log's rows: the
+                append_log(run, row)  # last step's row, so a resume's clock goes on from it
             checkpoint(step, best)
             plot_log(run)
     finally:
