@@ -112,6 +112,24 @@ def test_combine_takes_each_part_from_its_file(cls_run, tiny_data, tiny_model, t
             tmp_path / "x.safetensors")
     assert r.exit_code == 1 and "no letter classifier" in r.output
     assert not (tmp_path / "x.safetensors").exists()
+    # --half: fp16 matrices in a file about half the size, loaded back as fp32, the same
+    # points to fp16's precision
+    half = tmp_path / "half.safetensors"
+    r = run("-q", "model", "combine", other / "model.safetensors",
+            cls_run / "model.safetensors", "-o", half, "--half")
+    assert r.exit_code == 0, r.output
+    assert half.stat().st_size < 0.6 * out.stat().st_size
+    from safetensors import safe_open
+    with safe_open(str(half), framework="pt") as f:
+        dtypes = {k: f.get_slice(k).get_dtype() for k in f.keys()}
+    assert dtypes["fc.weight"] == "F16" and dtypes["fc.bias"] == "F32"
+    assert dtypes["tpl_points"] == "F32"
+    a, b = load_weights(out), load_weights(half)
+    assert all(p.dtype == torch.float32 for p in b.parameters())
+    x, letters = torch.rand(2, 1, 128, 128), torch.tensor([0, 2])
+    with torch.no_grad():
+        pa, pb = a(x, letters)["points"], b(x, letters)["points"]
+    assert not torch.equal(pa, pb) and torch.allclose(pa, pb, atol=2e-3)
 
 
 def test_model_files_from_before_the_second_classifier_load_as_conv4():

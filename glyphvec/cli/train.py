@@ -236,8 +236,10 @@ def model():
 @click.argument("classifier", type=click.Path(path_type=Path))
 @click.option("-o", "--output", "out", required=True, type=click.Path(path_type=Path))
 @click.option("--force", is_flag=True, help="Overwrite OUT.")
+@click.option("--half", is_flag=True, help="Store the convolution and matrix weights as fp16: "
+              "half the file, the same figures to 0.001 px (docs/model-card.md).")
 @handle_errors
-def model_combine(predictor, classifier, out, force):
+def model_combine(predictor, classifier, out, force, half):
     """One model file: the predictor of PREDICTOR with the letter classifier of CLASSIFIER."""
     from glyphvec.errors import GlyphvecError
     from glyphvec.model.network import combine, load_weights, save_weights
@@ -252,6 +254,7 @@ def model_combine(predictor, classifier, out, force):
     save_weights(m, out, {"combined_from": {"predictor": predictor.name,
                                             "predictor_sha256": _sha256(predictor),
                                             "classifier": classifier.name,
-                                            "classifier_sha256": _sha256(classifier)}})
+                                            "classifier_sha256": _sha256(classifier)}},
+                 half=half)
     log(f"wrote {out}: predictor of {predictor.name}, classifier "
-        f"({m.cfg.classifier_arch}) of {classifier.name}")
+        f"({m.cfg.classifier_arch}) of {classifier.name}" + (", fp16 weights" if half else ""))

@@ -348,21 +348,28 @@ def n_params(model: nn.Module) -> int:
     return sum(p.numel() for p in model.parameters())
 
 
-def weights_bytes(model: GlyphNet, extra: dict | None = None) -> bytes:
-    """The safetensors bytes of a model: weights, config (and ``extra``) as JSON metadata."""
+def weights_bytes(model: GlyphNet, extra: dict | None = None, half: bool = False) -> bytes:
+    """The safetensors bytes of a model: weights, config (and ``extra``) as JSON metadata.
+    ``half``: the convolution and matrix weights stored as fp16 (half the file; loading
+    turns them back into fp32, and the shipped model's one-pass figures moved by at most
+    0.001 px a face: docs/model-card.md); biases, norms and templates stay fp32."""
     from safetensors.torch import save
     m = model.module if hasattr(model, "module") else model
     meta = {"format": "glyphvec-model/1", "config": m.cfg.to_json()}
     for k, v in (extra or {}).items():
         meta[k] = v if isinstance(v, str) else json.dumps(v)
     state = {k: v.detach().cpu().contiguous() for k, v in m.state_dict().items()}
+    if half:
+        state = {k: v.half() if v.is_floating_point() and v.dim() >= 2
+                 and not k.startswith("tpl_") else v for k, v in state.items()}
     return save(state, metadata=meta)
 
 
-def save_weights(model: GlyphNet, path, extra: dict | None = None) -> None:
-    """Weights in safetensors (atomically), config as JSON metadata."""
+def save_weights(model: GlyphNet, path, extra: dict | None = None, half: bool = False) -> None:
+    """Weights in safetensors (atomically), config as JSON metadata (``half``:
+    :func:`weights_bytes`)."""
     from glyphvec.files import atomic_write_bytes
-    atomic_write_bytes(path, weights_bytes(model, extra))
+    atomic_write_bytes(path, weights_bytes(model, extra, half))
 
 
 def load_weights(path, device="cpu") -> GlyphNet:
