@@ -73,3 +73,20 @@ def test_face_sheet_counts_contours_against_template_loops():
     samples = [NS(char="A", outline=NS(contours=[0, 1, 2, 3])),   # ruled lines: 4 contours
                NS(char="I", outline=NS(contours=[0]))]
     assert fs.contour_counts(samples, topologies) == (2.5, 1.5, 1)
+
+
+def test_target_gap_is_what_the_other_faces_need_for_the_mean():
+    tg = load("target_gap")
+    res = result({"good.ttf": {"A": (0.5, 0.96), "B": (0.7, 0.94)},
+                  "fair.ttf": {"A": (1.0, 0.90), "B": (1.0, 0.92)},
+                  "bad.ttf": {"A": (4.0, 0.30), "B": (6.0, 0.50)}})
+    r0, r1, r2 = tg.gap(res, px=1.0, iou=0.9, worst=[0, 1, 2, 3])   # 3: nothing left
+    assert r0["need_px"] == pytest.approx(1.0) and r0["rest_px"] == pytest.approx(13.2 / 6)
+    # bad.ttf kept: the other 4 glyphs carry 6 - 10 = -4 px: out of reach
+    assert r1["held"] == ["bad.ttf"] and r1["glyphs_rest"] == 4
+    assert r1["need_px"] == pytest.approx(-1.0)
+    assert r1["need_iou"] == pytest.approx((5.4 - 0.8) / 4)
+    assert r1["rest_iou"] == pytest.approx(0.93)
+    assert r2["held"] == ["bad.ttf", "fair.ttf"] and r2["need_px"] == pytest.approx(-3.0)
+    by_iou = tg.gap(res, px=1.0, iou=0.9, worst=[1], by="iou")[0]
+    assert by_iou["held"] == ["bad.ttf"]
