@@ -1,6 +1,7 @@
 """Validation Chamfer px against training time for paired runs (docs/training.md, levers):
 
     python bench/lever_curves.py RUN... -o docs/levers.png [--labels a,b,...] [--from-step S]
+        [--margin PX]
 
 Each RUN is a `glyphvec train` folder (its log.csv); the curves share the axes.  Time is
 the training time the log adds up, where a row's ``time_s`` below the row before it is a
@@ -39,6 +40,8 @@ def main() -> None:
     ap.add_argument("-o", "--out", type=Path, required=True)
     ap.add_argument("--labels", default=None)
     ap.add_argument("--from-step", type=int, default=0)
+    ap.add_argument("--margin", type=float, default=0.5,
+                    help="px above and below the curves (small for runs that differ little)")
     args = ap.parse_args()
     labels = args.labels.split(",") if args.labels else [r.name for r in args.runs]
     series = []
@@ -53,7 +56,7 @@ def main() -> None:
     tmax = max(t for s in series for t, _ in s) or 1
     vmax = max(v for s in series for _, v in s)
     vmin = min(v for s in series for _, v in s)
-    vmin, vmax = max(0.0, vmin - 0.5), vmax + 0.5
+    vmin, vmax = max(0.0, vmin - args.margin), vmax + args.margin
     for k, (pts, lab) in enumerate(zip(series, labels)):
         col = COLOURS[k % len(COLOURS)]
         xy = [(m + t / tmax * (W - 2 * m), H - m - (v - vmin) / (vmax - vmin) * (H - 2 * m))
@@ -66,7 +69,9 @@ def main() -> None:
                fill=col)
     d.rectangle([m, m, W - m, H - m], outline=(180, 180, 180))
     d.text((m, H - m + 8), f"training time 0 .. {tmax:.1f} min", fill=(0, 0, 0))
-    d.text((m, 20), f"validation Chamfer px ({vmin:.1f} .. {vmax:.1f})", fill=(0, 0, 0))
+    digits = 1 if args.margin >= 0.1 else 3
+    d.text((m, 20), f"validation Chamfer px ({vmin:.{digits}f} .. {vmax:.{digits}f})",
+           fill=(0, 0, 0))
     img.save(args.out)
 
 
