@@ -579,6 +579,12 @@ def test_recipe_shipped_trains_the_shipped_network_and_typed_options_win(tiny_da
         ([8, 16], [1, 1], "film")
     assert (cfg["lr"], cfg["damage"], cfg["lr_schedule"]) == (0.001, 0, "cosine")
     assert cfg["alignment"] is False
+    e = tmp_path / "e"  # --blocks alone: the recipe's stages, deeper
+    r = run("-q", "train", "--data", tiny_data, "--out", e, "--steps", 1, "--recipe", "shipped",
+            "--blocks", "1,3,3,1", *common)
+    assert r.exit_code == 0, r.output
+    cfg = json.loads((e / "config.json").read_text())
+    assert (cfg["model"]["widths"], cfg["model"]["blocks"]) == (shipped["widths"], [1, 3, 3, 1])
     d = tmp_path / "d"  # the one term the recipe drops can be asked for again
     r = run("-q", "train", "--data", tiny_data, "--out", d, "--steps", 1, "--recipe", "shipped",
             "--width", "8,16", "--alignment", *common)

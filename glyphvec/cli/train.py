@@ -129,7 +129,7 @@ def train(data, out, steps, batch, lr, loss, no_surface, alignment, templates, c
         m = SHIPPED_RECIPE["model"]
         if "condition" not in given:
             mc.condition = m["condition"]
-        if "width" not in given and "blocks" not in given:
+        if "width" not in given:  # --blocks alone changes the recipe's blocks only
             mc.widths, mc.blocks = tuple(m["widths"]), tuple(m["blocks"])
     try:
         if width:
