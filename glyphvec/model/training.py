@@ -332,8 +332,7 @@ def train(cfg: TrainConfig, resume: bool = False, progress: bool = True) -> dict
     res = int(data.meta["field_res"])
     grid = torch.tensor(pixel_grid(res), device=device)
     model = GlyphNet(cfg.model)
-    if cfg.init and not resume:
-        grown = start_from(model, cfg)
+    grown = start_from(model, cfg) if cfg.init and not resume else None
     model = model.to(device)
     opt = torch.optim.Adam(model.parameters(), lr=cfg.lr)
     batches = Batches(data, cfg.batch, cfg.seed, rank, world)
@@ -351,7 +350,7 @@ def train(cfg: TrainConfig, resume: bool = False, progress: bool = True) -> dict
         print(f"glyphvec train: {len(data)} train / {len(val)} val glyphs, "
               f"{n_params(model)} parameters, device {device}, world {world}, "
               f"from step {step}", file=sys.stderr, flush=True)
-        if cfg.init and not resume:
+        if grown is not None:
             print(f"glyphvec train: weights from {cfg.init} (sha256 {cfg.init_sha256[:12]})"
                   + "".join(f"\n  {n}" for n in grown), file=sys.stderr, flush=True)
     model.train()
