@@ -201,3 +201,51 @@ def test_growth_refuses_what_would_change_the_model():
     keyed = _trained_like(replace(cfg, pool="keypoints", keypoints=4))
     with pytest.raises(GlyphvecError, match="lacks"):
         grow_from(GlyphNet(cfg), keyed)
+
+
+def test_a_second_pass_of_its_own_grown_from_a_one_pass_model_starts_as_it():
+    """Lever d, its second form: a second network with its own weights, grown from a
+    trained one-pass model, returns that model's points; held fixed, the first pass gets
+    no gradients and keeps its batch-norm statistics while the second learns."""
+    from dataclasses import replace
+    from glyphvec.model.network import grow_from
+    cfg = ModelConfig(widths=(8, 16), blocks=(1, 1), condition="film", embed=16, hidden=32)
+    src = _trained_like(cfg)
+    m = GlyphNet(replace(cfg, passes=2, second="own"))
+    assert m.stem[0].in_channels == 1 and m.second.stem[0].in_channels == 2
+    notes = grow_from(m, src)
+    assert any("drawing" in n for n in notes)
+    m.eval()
+    x, letters = torch.rand(3, 1, 128, 128), torch.tensor([0, 1, 14])
+    with torch.no_grad():
+        a, b = src(x, letters), m(x, letters)
+    assert torch.equal(a["points"], b["first"]["points"])
+    assert torch.allclose(a["points"], b["points"], atol=1e-4)  # logit∘sigmoid round trip
+    assert torch.allclose(a["strokes"], b["strokes"], atol=1e-6)
+    m.freeze_first()
+    m.train()
+    stats = m.stages[0][0].b1.running_mean.clone()
+    out = m(x, letters)
+    (out["points"].square().sum() + out["strokes"].sum()).backward()
+    assert torch.equal(stats, m.stages[0][0].b1.running_mean)
+    assert all(p.grad is None for k, p in m.named_parameters()
+               if not k.startswith(("second.", "classifier.")))
+    assert m.second.head_points.weight.grad.abs().sum() > 0
+    assert m.second.training and not m.stages.training
+    with pytest.raises(GlyphvecError, match="second pass of its own"):
+        GlyphNet(cfg).freeze_first()
+    with pytest.raises(GlyphvecError, match="second"):
+        GlyphNet(replace(cfg, passes=2, second="other"))
+
+
+def test_a_second_pass_of_its_own_round_trips_through_its_file(tmp_path):
+    import numpy as np
+    m = _trained_like(ModelConfig(widths=(8, 16), blocks=(1, 1), passes=2, second="own"))
+    p = tmp_path / "m.safetensors"
+    save_weights(m, p, half=True)
+    back = load_weights(p)
+    assert back.cfg.second == "own" and back.second is not None
+    x, letters = torch.rand(2, 1, 128, 128), torch.tensor([0, 14])
+    with torch.no_grad():
+        a, b = m(x, letters)["points"].numpy(), back(x, letters)["points"].numpy()
+    assert np.abs(a - b).max() < 2e-3 and not np.allclose(a, b, atol=0)  # fp16 storage

@@ -68,6 +68,12 @@ def _given_on_command_line(given: dict, renames: dict) -> dict:
 @click.option("--passes", type=click.IntRange(1, 2), default=1, show_default=True,
               help="Model: 2 adds a second pass that sees the image beside a drawing of the "
               "first pass's curves and corrects them (both passes trained).")
+@click.option("--second", type=click.Choice(["shared", "own"]), default="shared",
+              show_default=True, help="Model, with --passes 2: the second pass shares the "
+              "first's weights, or has a network of its own (grown from --init's one-pass "
+              "model, it starts returning that model's points).")
+@click.option("--freeze-first", is_flag=True, help="With --passes 2 --second own: hold the "
+              "first pass fixed and train the second alone.")
 @click.option("--blocks", default=None, help="Residual blocks per stage, e.g. 1,2,2,1 "
               "(default: one each).")
 @click.option("--template-hold", default=1500, show_default=True,
@@ -111,7 +117,7 @@ def train(data, out, steps, batch, lr, loss, no_surface, alignment, templates, c
           val_every, val_samples, width, seed, device, threads, coords, pool, template_hold,
           template_decay, time_limit, resume, align_region, lr_schedule, lr_from, no_classifier,
           damage, damage_mix, precision, compile_, distill, distill_weight, condition, blocks,
-          passes, recipe, init, template_alpha, hidden):
+          passes, recipe, init, template_alpha, hidden, second, freeze_first):
     """Train the predictor (also under torchrun --nproc_per_node=N)."""
     from glyphvec.model.checkpoint import resumed_settings
     from glyphvec.model.network import ModelConfig
@@ -123,8 +129,13 @@ def train(data, out, steps, batch, lr, loss, no_surface, alignment, templates, c
     if init is not None and resume:
         raise click.UsageError("--init starts a new run from a model file; --resume "
                                "continues the run in --out")
+    if "second" in given and passes != 2:
+        raise click.UsageError("--second is the second pass's weights: only with --passes 2")
+    if freeze_first and init is None and not resume:
+        raise click.UsageError("--freeze-first holds a first pass fixed: give it with --init")
     mc = ModelConfig(templates=templates, coords=coords, pool=pool, condition=condition,
-                     passes=passes, classifier=not no_classifier, hidden=hidden)
+                     passes=passes, second=second, classifier=not no_classifier,
+                     hidden=hidden)
     if recipe == "shipped":
         m = SHIPPED_RECIPE["model"]
         if "condition" not in given:
@@ -151,7 +162,7 @@ def train(data, out, steps, batch, lr, loss, no_surface, alignment, templates, c
                   lr_schedule=lr_schedule, lr_from=lr_from, damage=damage, damage_mix=damage_mix,
                   compile=compile_, distill=distill,
                   distill_weight=distill_weight, template_alpha=template_alpha,
-                  init=str(init) if init else "")
+                  init=str(init) if init else "", freeze_first=freeze_first)
     if precision:
         fields["precision"] = precision
     if recipe == "shipped":
@@ -161,7 +172,7 @@ def train(data, out, steps, batch, lr, loss, no_surface, alignment, templates, c
         # the run's own settings, except what this command line says explicitly (e.g. more
         # --steps, another --lr or --time-limit); the model, seed and template schedule
         # cannot change
-        fixed = {"seed", "template_hold", "template_decay", "template_alpha"}
+        fixed = {"seed", "template_hold", "template_decay", "template_alpha", "freeze_first"}
         explicit = _given_on_command_line(
             {k: v for k, v in fields.items() if k not in fixed},
             {"time_limit": "time_limit_min", "no_surface": "surface",

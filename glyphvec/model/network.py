@@ -13,7 +13,8 @@ config), so a weights file is self-contained.
 Options measured as issue 19's levers (docs/training.md): ``pool="keypoints"`` (soft-argmax
 positions beside the average), ``condition="film"`` (a letter embedding scaling and
 shifting every stage instead of one-hot input planes), wider or deeper stages, and
-``passes=2`` (a second pass that sees a drawing of the first pass's curves).
+``passes=2`` (a second pass that sees a drawing of the first pass's curves; with
+``second="own"`` a network of its own, which can be trained on a first pass held fixed).
 """
 from __future__ import annotations
 
@@ -55,6 +56,9 @@ class ModelConfig:
     embed: int = 64  # size of the letter embedding for "film"
     passes: int = 1  # 2: a second pass sees the image beside a drawing of the first pass's
     # curves and corrects them (issue 19 lever d)
+    second: str = "shared"  # the second pass's weights: "shared" with the first, or "own":
+    # a network of the same design with one more input channel (the drawing), whose point
+    # offsets start from the first pass's points
     classifier: bool = True  # a small separate CNN that recognises the letter from the image
     classifier_arch: str = "conv4"  # "conv4" (trained beside the predictor) or "res"
     placement: dict = field(default_factory=lambda: dict(PLACEMENT))
@@ -75,6 +79,7 @@ class ModelConfig:
         d.setdefault("embed", 64)
         d.setdefault("passes", 1)  # ... and from before lever d
         d.setdefault("spatial", 32)  # ... and from before the spatial pool
+        d.setdefault("second", "shared")  # ... and from before the second pass's own weights
         return cls(**d)
 
 
@@ -168,10 +173,18 @@ def template_tensors(alphabet: str, kind: str, c_max: int, directory=None):
     return torch.tensor(P), torch.tensor(N), torch.tensor(M)
 
 
+SECONDS = ("shared", "own")
+
+
 class GlyphNet(nn.Module):
-    def __init__(self, cfg: ModelConfig, template_dir=None):
+    def __init__(self, cfg: ModelConfig, template_dir=None, drawn_input: bool | None = None):
+        """``drawn_input``: the stem takes the drawing channel (default: with two passes
+        sharing the weights); the second network of ``second="own"`` is built with it."""
         super().__init__()
         self.cfg = cfg
+        #: the first pass held fixed (training sets it: ``freeze_first``): its modules stay
+        #: in eval mode and it runs without gradients
+        self.frozen_first = False
         L = len(cfg.alphabet)
         if cfg.pool not in POOLS:
             raise GlyphvecError(f"pool {cfg.pool!r}: one of {', '.join(POOLS)}")
@@ -180,7 +193,12 @@ class GlyphNet(nn.Module):
         film = cfg.condition == "film"
         if cfg.passes not in (1, 2):
             raise GlyphvecError(f"passes {cfg.passes}: 1 or 2")
-        cin0 = 1 + (0 if film else L) + (2 if cfg.coords else 0) + (cfg.passes - 1)
+        if cfg.second not in SECONDS:
+            raise GlyphvecError(f"second {cfg.second!r}: one of {', '.join(SECONDS)}")
+        own = cfg.passes == 2 and cfg.second == "own"
+        if drawn_input is None:
+            drawn_input = cfg.passes == 2 and not own
+        cin0 = 1 + (0 if film else L) + (2 if cfg.coords else 0) + int(drawn_input)
         self.stem = nn.Sequential(nn.Conv2d(cin0, cfg.stem, 3, 2, 1, bias=False),
                                   nn.BatchNorm2d(cfg.stem), nn.ReLU())
         cin, stages = cfg.stem, []
@@ -227,6 +245,33 @@ class GlyphNet(nn.Module):
         self.register_buffer("tpl_points", P)
         self.register_buffer("tpl_next", N)
         self.register_buffer("tpl_mask", M)
+        # the second pass's own network: the same design, the drawing as one more input;
+        # its point head starts at zero, so an untrained one returns the first pass
+        self.second = GlyphNet(replace(cfg, passes=1, second="shared", classifier=False),
+                               template_dir, drawn_input=True) if own else None
+
+    def first_modules(self) -> list[nn.Module]:
+        """The first pass's modules: all but the classifier and the second network."""
+        return [m for n, m in self.named_children() if n not in ("classifier", "second")]
+
+    def train(self, mode: bool = True):
+        super().train(mode)
+        if self.frozen_first:
+            for m in self.first_modules():
+                m.eval()
+        return self
+
+    def freeze_first(self) -> None:
+        """Hold the first pass fixed: no gradients, its batch norms in eval mode (a second
+        pass of its own is trained on top of it)."""
+        if self.second is None:
+            raise GlyphvecError("only a model with a second pass of its own (passes 2, "
+                                "second own) can hold its first pass fixed")
+        for m in self.first_modules():
+            for p in m.parameters():
+                p.requires_grad_(False)
+        self.frozen_first = True
+        self.train(self.training)
 
     def _load_from_state_dict(self, state, prefix, *args, **kwargs):
         # model files from before the encoder was split into stem and stages (for FiLM and
@@ -268,12 +313,16 @@ class GlyphNet(nn.Module):
         if self.cfg.passes == 1:
             out = self._pass(image, None, letter, tpl, base)
         else:
-            first = self._pass(image, torch.zeros_like(image), letter, tpl, base)
+            own = self.second is not None
+            with torch.set_grad_enabled(torch.is_grad_enabled() and not self.frozen_first):
+                first = self._pass(image, None if own else torch.zeros_like(image), letter,
+                                   tpl, base)
             with torch.no_grad():
                 drawn = self.drawing(first["segments"].detach().float(), first["mask"],
                                      image.shape[-1]).to(image.dtype)
                 start = torch.logit(first["points"].detach().float().clamp(1e-4, 1 - 1e-4))
-            out = self._pass(image, drawn, letter, tpl, start.to(base.dtype))
+            out = (self.second if own else self)._pass(image, drawn, letter, tpl,
+                                                       start.to(base.dtype))
             out["first"] = first
         if self.classifier is not None and (self.training if classify is None else classify):
             out["letter_logits"] = self.classifier(image)
@@ -420,19 +469,39 @@ def grow_from(model: GlyphNet, source: GlyphNet) -> list[str]:
     - parts the source lacks keep their initialisation, except a new residual block, whose
       last batch norm starts at zero: the block passes its input through.
 
+    A one-pass source grown to a model with a second pass of its own (``passes=2,
+    second="own"``) gives its weights to both passes: the second network's drawing input
+    and its point head start at zero, so the model returns the source's points.
+
     Anything else (a source part the model lacks, a convolution of another width, another
     letter set) is refused.  Returns a line per tensor that was not copied as it was."""
+    to_own = source.cfg.passes == 1 and model.second is not None
     for key in GROW_SAME:
         a, b = getattr(source.cfg, key), getattr(model.cfg, key)
-        if a != b:
+        if a != b and not (key == "passes" and to_own):
             raise GlyphvecError(f"the model to start from has {key} {a!r}, this one {b!r}")
     src, dst = source.state_dict(), model.state_dict()
     missing = sorted(set(src) - set(dst))
     if missing:
         raise GlyphvecError(f"the model to start from has parts this one lacks "
                             f"({', '.join(missing[:4])}{' …' if len(missing) > 4 else ''})")
+    if to_own:  # the second network's tensors from the source's own
+        src = dict(src)
+        for key in dst:
+            if key.startswith("second.") and key[7:] in src:
+                src[key] = src[key[7:]]
     notes, out = [], {}
     for key, t in dst.items():
+        if to_own and key.startswith("second.head_points."):
+            out[key] = torch.zeros_like(t)  # the correction starts at zero
+            notes.append(f"{key}: zero")
+            continue
+        if to_own and key == "second.stem.0.weight" and key in src:
+            s = src[key]  # the drawing is input channel 1, after the image: unheard at first
+            out[key] = torch.cat([s[:, :1], torch.zeros_like(s[:, :1]), s[:, 1:]], 1)
+            notes.append(f"{key}: {tuple(s.shape)} → {tuple(out[key].shape)}, the drawing's "
+                         f"channel zero")
+            continue
         if key not in src:
             t = t.clone()
             if key.startswith("stages.") and key.endswith(".b2.weight"):

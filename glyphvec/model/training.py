@@ -71,6 +71,8 @@ class TrainConfig:
     compile: bool = False  # torch.compile the network (a one-off compile of ~40 s here)
     init: str = ""  # a new run starts from this model file's weights (network.grow_from)
     init_sha256: str = ""  # ... recorded by the run: which file it was
+    freeze_first: bool = False  # two passes, the second with its own weights: hold the
+    # first pass fixed (as --init gave it) and train the second alone
     model: ModelConfig = field(default_factory=ModelConfig)
 
     def to_dict(self) -> dict:
@@ -203,7 +205,7 @@ def make_train_step(cfg: TrainConfig, net, opt, batches, grid, res: int, device,
         b = {k: v.to(device) for k, v in b.items()}
         out = forward(net, b["image"], b["letter"], cfg.precision)
         loss, terms = compute_loss(out, b, cfg, step, grid, res)
-        if "first" in out:  # two passes: the first pass is scored as well
+        if "first" in out and not cfg.freeze_first:  # two passes: the first is scored too
             first, _ = compute_loss(out["first"], b, cfg, step, grid, res)
             loss = loss + first
             terms["loss"] += first.item()
@@ -333,8 +335,10 @@ def train(cfg: TrainConfig, resume: bool = False, progress: bool = True) -> dict
     grid = torch.tensor(pixel_grid(res), device=device)
     model = GlyphNet(cfg.model)
     grown = start_from(model, cfg) if cfg.init and not resume else None
+    if cfg.freeze_first:
+        model.freeze_first()
     model = model.to(device)
-    opt = torch.optim.Adam(model.parameters(), lr=cfg.lr)
+    opt = torch.optim.Adam([p for p in model.parameters() if p.requires_grad], lr=cfg.lr)
     batches = Batches(data, cfg.batch, cfg.seed, rank, world)
     if rank == 0:  # only once the inputs are known to be good: no empty folder on bad input
         prepare_run_dir(run)
