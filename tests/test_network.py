@@ -249,3 +249,62 @@ def test_a_second_pass_of_its_own_round_trips_through_its_file(tmp_path):
     with torch.no_grad():
         a, b = m(x, letters)["points"].numpy(), back(x, letters)["points"].numpy()
     assert np.abs(a - b).max() < 2e-3 and not np.allclose(a, b, atol=0)  # fp16 storage
+
+
+def test_a_local_correction_grown_from_a_model_starts_as_it_and_learns_alone():
+    """--local N: each point moved by the first two stages' maps sampled where it lies.
+    Grown from a trained model it returns that model's points; with the model held fixed
+    only the correction gets gradients, and once trained it moves the points."""
+    from dataclasses import replace
+    from glyphvec.model.network import grow_from
+    cfg = ModelConfig(widths=(8, 16), blocks=(1, 1), condition="film", embed=16, hidden=32)
+    src = _trained_like(cfg)
+    m = GlyphNet(replace(cfg, local=2, local_hidden=16, local_patch=3))
+    notes = grow_from(m, src)
+    assert any(n.startswith("local_mlp") for n in notes)
+    m.eval()
+    x, letters = torch.rand(3, 1, 128, 128), torch.tensor([0, 1, 14])
+    with torch.no_grad():
+        a, b = src(x, letters), m(x, letters)
+    assert torch.allclose(a["points"], b["points"], atol=1e-5)
+    assert torch.allclose(a["segments"], b["segments"], atol=1e-5)
+    m.freeze_first()
+    m.train()
+    stats = m.stages[0][0].b1.running_mean.clone()
+    opt = torch.optim.SGD([p for p in m.parameters() if p.requires_grad], lr=0.05)
+    for _ in range(2):
+        opt.zero_grad()
+        out = m(x, letters)
+        (out["points"] - 0.5).square().sum().backward()
+        opt.step()
+    assert torch.equal(stats, m.stages[0][0].b1.running_mean)
+    assert all(p.grad is None for k, p in m.named_parameters()
+               if not k.startswith(("local_", "classifier.")))
+    assert m.local_mlp[0].weight.grad.abs().sum() > 0  # past the zero last layer
+    m.eval()
+    with torch.no_grad():
+        moved = m(x, letters)["points"]
+    assert (moved - a["points"]).abs().max() > 1e-3
+    # the correction depends on where the point lies in the maps: another image moves
+    # the same slot differently
+    with torch.no_grad():
+        other = m(torch.rand(3, 1, 128, 128), letters)
+        base = src(torch.rand(3, 1, 128, 128), letters)
+    assert not torch.allclose(other["points"] - moved, base["points"] - a["points"])
+    with pytest.raises(GlyphvecError, match="one-pass"):
+        GlyphNet(replace(cfg, local=1, passes=2))
+
+
+def test_a_local_correction_round_trips_through_its_file(tmp_path):
+    import numpy as np
+    m = _trained_like(ModelConfig(widths=(8, 16), blocks=(1, 1), local=1, local_hidden=16))
+    with torch.no_grad():
+        m.local_mlp[-1].weight.normal_(0, 0.1)
+    p = tmp_path / "m.safetensors"
+    save_weights(m, p)
+    back = load_weights(p)
+    assert back.cfg.local == 1
+    x, letters = torch.rand(2, 1, 128, 128), torch.tensor([0, 14])
+    with torch.no_grad():
+        a, b = m(x, letters)["points"].numpy(), back(x, letters)["points"].numpy()
+    assert np.abs(a - b).max() < 1e-6

@@ -728,3 +728,34 @@ def test_a_second_pass_of_its_own_trains_on_a_first_held_fixed(tiny_data, tmp_pa
     assert r.exit_code == 2 and "--passes 2" in r.output and not bad.exists()
     r = _train(tiny_data, bad, 2, "--condition", "film", "--init", model, "--freeze-first")
     assert r.exit_code == 1 and "second pass of its own" in r.output and not bad.exists()
+
+
+def test_a_local_correction_trains_on_a_model_held_fixed(tiny_data, tmp_path):
+    """--local N --freeze-first from a model file: the run's network stays that file's, the
+    correction learns, and the run resumes exactly; --local with two passes is refused
+    before a folder is made."""
+    from glyphvec.model.network import load_weights
+    src = tmp_path / "src"
+    assert _train(tiny_data, src, 4, "--condition", "film").exit_code == 0
+    model = src / "model.safetensors"
+    opts = ("--condition", "film", "--init", model, "--local", 2, "--freeze-first",
+            "--template-alpha", 0, "--lr", 1e-3)
+    a, b = tmp_path / "a", tmp_path / "b"
+    r = _train(tiny_data, a, 4, *opts)
+    assert r.exit_code == 0, r.output
+    cfg = json.loads((a / "config.json").read_text())
+    assert cfg["freeze_first"] is True and cfg["model"]["local"] == 2
+    first, trained = load_file(model), load_file(a / "model.safetensors")
+    for k, v in first.items():
+        if not k.startswith("classifier."):
+            assert np.array_equal(v.numpy(), trained[k].numpy()), k
+    assert not np.allclose(trained["local_mlp.4.weight"].numpy(), 0)
+    assert load_weights(a / "model.safetensors").cfg.local == 2
+    assert _train(tiny_data, b, 2, *opts).exit_code == 0
+    assert _train(tiny_data, b, 4, "--resume").exit_code == 0
+    wb = load_file(b / "model.safetensors")
+    for k in trained:
+        assert np.array_equal(trained[k].numpy(), wb[k].numpy()), k
+    bad = tmp_path / "bad"
+    r = _train(tiny_data, bad, 2, "--passes", 2, "--local", 1)
+    assert r.exit_code == 2 and "--local" in r.output and not bad.exists()

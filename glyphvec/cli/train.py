@@ -72,8 +72,16 @@ def _given_on_command_line(given: dict, renames: dict) -> dict:
               show_default=True, help="Model, with --passes 2: the second pass shares the "
               "first's weights, or has a network of its own (grown from --init's one-pass "
               "model, it starts returning that model's points).")
-@click.option("--freeze-first", is_flag=True, help="With --passes 2 --second own: hold the "
-              "first pass fixed and train the second alone.")
+@click.option("--freeze-first", is_flag=True, help="With --passes 2 --second own or "
+              "--local N: hold the first pass fixed and train the second, or the local "
+              "correction, alone.")
+@click.option("--local", default=0, show_default=True, type=click.IntRange(0, 8),
+              help="Model: rounds of a local correction, each point moved by what the "
+              "first two stages' maps hold where it lies (grown from --init's model, it "
+              "starts returning that model's points).")
+@click.option("--local-patch", default=5, show_default=True, type=click.IntRange(0, 15),
+              help="Model, with --local: the image itself sampled on a patch of N×N points "
+              "a pixel apart around each point, beside the maps (0: the maps alone).")
 @click.option("--blocks", default=None, help="Residual blocks per stage, e.g. 1,2,2,1 "
               "(default: one each).")
 @click.option("--template-hold", default=1500, show_default=True,
@@ -117,7 +125,7 @@ def train(data, out, steps, batch, lr, loss, no_surface, alignment, templates, c
           val_every, val_samples, width, seed, device, threads, coords, pool, template_hold,
           template_decay, time_limit, resume, align_region, lr_schedule, lr_from, no_classifier,
           damage, damage_mix, precision, compile_, distill, distill_weight, condition, blocks,
-          passes, recipe, init, template_alpha, hidden, second, freeze_first):
+          passes, recipe, init, template_alpha, hidden, second, freeze_first, local, local_patch):
     """Train the predictor (also under torchrun --nproc_per_node=N)."""
     from glyphvec.model.checkpoint import resumed_settings
     from glyphvec.model.network import ModelConfig
@@ -131,11 +139,15 @@ def train(data, out, steps, batch, lr, loss, no_surface, alignment, templates, c
                                "continues the run in --out")
     if "second" in given and passes != 2:
         raise click.UsageError("--second is the second pass's weights: only with --passes 2")
+    if local and passes != 1:
+        raise click.UsageError("--local is a correction of a one-pass model: not with "
+                               "--passes 2")
     if freeze_first and init is None and not resume:
         raise click.UsageError("--freeze-first holds a first pass fixed: give it with --init")
     mc = ModelConfig(templates=templates, coords=coords, pool=pool, condition=condition,
                      passes=passes, second=second, classifier=not no_classifier,
-                     hidden=hidden)
+                     hidden=hidden, local=local,
+                     local_patch=local_patch if local else 0)
     if recipe == "shipped":
         m = SHIPPED_RECIPE["model"]
         if "condition" not in given:

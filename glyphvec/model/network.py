@@ -59,6 +59,12 @@ class ModelConfig:
     second: str = "shared"  # the second pass's weights: "shared" with the first, or "own":
     # a network of the same design with one more input channel (the drawing), whose point
     # offsets start from the first pass's points
+    local: int = 0  # rounds of a local correction: each point moved by what the first two
+    # stages' maps hold where it lies (bilinear samples at the point), a small network
+    # shared by all points and rounds (issue 19, lever b in another form); 0: none
+    local_hidden: int = 128
+    local_patch: int = 0  # with local: also the input image sampled on a patch of this
+    # many by this many points a pixel apart around the point (0: none)
     classifier: bool = True  # a small separate CNN that recognises the letter from the image
     classifier_arch: str = "conv4"  # "conv4" (trained beside the predictor) or "res"
     placement: dict = field(default_factory=lambda: dict(PLACEMENT))
@@ -236,6 +242,23 @@ class GlyphNet(nn.Module):
         nn.init.zeros_(self.head_points.bias)
         nn.init.zeros_(self.head_strokes.weight)
         nn.init.constant_(self.head_strokes.bias, -4.0)  # thin strokes at the start
+        if cfg.local:
+            if cfg.passes != 1:
+                raise GlyphvecError("a local correction is for one-pass models")
+            if len(cfg.widths) < 2:
+                raise GlyphvecError("a local correction samples the first two stages' maps")
+            # what the point is (its slot: curve and start or control point) and what the
+            # glyph is (the fully connected layer, reduced), beside the samples; the last
+            # layer starts at zero, so an untrained correction moves nothing
+            self.local_slot = nn.Embedding(2 * cfg.max_curves, 32)
+            self.local_glyph = nn.Linear(cfg.hidden, 64)
+            self.local_mlp = nn.Sequential(
+                nn.Linear(cfg.widths[0] + cfg.widths[1] + cfg.local_patch ** 2 + 32 + 64,
+                          cfg.local_hidden),
+                nn.ReLU(), nn.Linear(cfg.local_hidden, cfg.local_hidden), nn.ReLU(),
+                nn.Linear(cfg.local_hidden, 2))
+            nn.init.zeros_(self.local_mlp[-1].weight)
+            nn.init.zeros_(self.local_mlp[-1].bias)
         P, N, M = template_tensors(cfg.alphabet, cfg.templates, cfg.max_curves, template_dir)
         if cfg.classifier and cfg.classifier_arch not in CLASSIFIERS:
             raise GlyphvecError(f"classifier {cfg.classifier_arch!r}: one of "
@@ -251,8 +274,10 @@ class GlyphNet(nn.Module):
                                template_dir, drawn_input=True) if own else None
 
     def first_modules(self) -> list[nn.Module]:
-        """The first pass's modules: all but the classifier and the second network."""
-        return [m for n, m in self.named_children() if n not in ("classifier", "second")]
+        """The first pass's modules: all but the classifier, the second network and the
+        local correction."""
+        return [m for n, m in self.named_children()
+                if n not in ("classifier", "second") and not n.startswith("local_")]
 
     def train(self, mode: bool = True):
         super().train(mode)
@@ -264,9 +289,10 @@ class GlyphNet(nn.Module):
     def freeze_first(self) -> None:
         """Hold the first pass fixed: no gradients, its batch norms in eval mode (a second
         pass of its own is trained on top of it)."""
-        if self.second is None:
+        if self.second is None and not self.cfg.local:
             raise GlyphvecError("only a model with a second pass of its own (passes 2, "
-                                "second own) can hold its first pass fixed")
+                                "second own) or a local correction (local > 0) can hold "
+                                "its first pass fixed")
         for m in self.first_modules():
             for p in m.parameters():
                 p.requires_grad_(False)
@@ -311,7 +337,10 @@ class GlyphNet(nn.Module):
         tpl = self.tpl_points[letter]
         base = torch.logit(tpl.clamp(1e-3, 1 - 1e-3))
         if self.cfg.passes == 1:
-            out = self._pass(image, None, letter, tpl, base)
+            with torch.set_grad_enabled(torch.is_grad_enabled() and not self.frozen_first):
+                out = self._pass(image, None, letter, tpl, base)
+            if self.cfg.local:
+                out = self._local(out)
         else:
             own = self.second is not None
             with torch.set_grad_enabled(torch.is_grad_enabled() and not self.frozen_first):
@@ -384,6 +413,39 @@ class GlyphNet(nn.Module):
         mask = self.tpl_mask[letter]
         out = {"points": points, "strokes": strokes, "mask": mask, "template": tpl,
                "segments": segments_from_points(points, nxt), "next": nxt}
+        if self.cfg.local:
+            out["_local_in"] = (image, maps[0], maps[1], h)
+        return out
+
+    def _local(self, out: dict) -> dict:
+        """The local correction (``cfg.local`` rounds): each point's logit moved by a small
+        network of the first two stages' maps sampled where the point lies (and, with
+        ``local_patch``, the image on a patch around it), its slot and the glyph's fully
+        connected layer."""
+        image, m0, m1, h = out.pop("_local_in")
+        B, C = out["points"].shape[:2]
+        m0, m1 = m0.float(), m1.float()
+        k = self.cfg.local_patch
+        if k:  # offsets a pixel apart, in grid_sample's units (2 / R a pixel)
+            R = image.shape[-1]
+            o = (torch.arange(k, device=image.device, dtype=torch.float32) - (k - 1) / 2) * 2 / R
+            patch = torch.stack(torch.meshgrid(o, o, indexing="xy"), -1).reshape(1, 1, k * k, 2)
+        slot = self.local_slot.weight[None].expand(B, -1, -1)  # (B, 2C, 32)
+        glyph = self.local_glyph(h.float())[:, None].expand(-1, 2 * C, -1)
+        logit = torch.logit(out["points"].float().reshape(B, 2 * C, 2).clamp(1e-4, 1 - 1e-4))
+        for _ in range(self.cfg.local):
+            pts = torch.sigmoid(logit)
+            g = (pts * 2 - 1)[:, :, None]  # grid_sample's [-1, 1], pixel edges at ±1
+            feats = [F.grid_sample(m, g, mode="bilinear", padding_mode="border",
+                                   align_corners=False)[..., 0].transpose(1, 2)
+                     for m in (m0, m1)]
+            if k:
+                feats.append(F.grid_sample(image.float(), g + patch, mode="bilinear",
+                                           padding_mode="zeros", align_corners=False)[:, 0])
+            logit = logit + self.local_mlp(torch.cat(feats + [slot, glyph], -1))
+        points = torch.sigmoid(logit).view(B, C, 2, 2)
+        out["points"] = points
+        out["segments"] = segments_from_points(points, out["next"])
         return out
 
     def recognise(self, image):
