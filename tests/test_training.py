@@ -759,3 +759,5 @@ def test_a_local_correction_trains_on_a_model_held_fixed(tiny_data, tmp_path):
     bad = tmp_path / "bad"
     r = _train(tiny_data, bad, 2, "--passes", 2, "--local", 1)
     assert r.exit_code == 2 and "--local" in r.output and not bad.exists()
+    r = _train(tiny_data, bad, 2, "--local-patch", 3)
+    assert r.exit_code == 2 and "--local N" in r.output and not bad.exists()

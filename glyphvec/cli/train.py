@@ -139,6 +139,9 @@ def train(data, out, steps, batch, lr, loss, no_surface, alignment, templates, c
                                "continues the run in --out")
     if "second" in given and passes != 2:
         raise click.UsageError("--second is the second pass's weights: only with --passes 2")
+    if "local_patch" in given and not local:
+        raise click.UsageError("--local-patch is part of the local correction: only with "
+                               "--local N")
     if local and passes != 1:
         raise click.UsageError("--local is a correction of a one-pass model: not with "
                                "--passes 2")
