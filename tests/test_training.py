@@ -695,6 +695,16 @@ def test_logged_time_goes_on_across_a_resume(tiny_data, tmp_path):
     assert t == sorted(t) and t[2] > first[-1]
 
 
+def _resumes_to(tiny_data, run, opts, trained):
+    """Two steps of ``opts``, resumed to four, give the weights ``trained`` (four steps in
+    one go) tensor for tensor: exact resume."""
+    assert _train(tiny_data, run, 2, *opts).exit_code == 0
+    assert _train(tiny_data, run, 4, "--resume").exit_code == 0
+    wb = load_file(run / "model.safetensors")
+    for k in trained:
+        assert np.array_equal(trained[k].numpy(), wb[k].numpy()), k
+
+
 def test_a_second_pass_of_its_own_trains_on_a_first_held_fixed(tiny_data, tmp_path):
     """--passes 2 --second own --freeze-first from a one-pass model file: the run's first
     pass stays that file's, its second pass learns, and the run resumes exactly; without
@@ -716,11 +726,7 @@ def test_a_second_pass_of_its_own_trains_on_a_first_held_fixed(tiny_data, tmp_pa
             assert np.array_equal(v.numpy(), trained[k].numpy()), k
     assert not np.allclose(trained["second.head_points.weight"].numpy(), 0)
     assert load_weights(a / "model.safetensors").second is not None
-    assert _train(tiny_data, b, 2, *opts).exit_code == 0
-    assert _train(tiny_data, b, 4, "--resume").exit_code == 0
-    wb = load_file(b / "model.safetensors")
-    for k in trained:
-        assert np.array_equal(trained[k].numpy(), wb[k].numpy()), k
+    _resumes_to(tiny_data, b, opts, trained)
     bad = tmp_path / "bad"
     r = _train(tiny_data, bad, 2, "--passes", 2, "--second", "own", "--freeze-first")
     assert r.exit_code == 2 and "--init" in r.output and not bad.exists()
@@ -751,11 +757,7 @@ def test_a_local_correction_trains_on_a_model_held_fixed(tiny_data, tmp_path):
             assert np.array_equal(v.numpy(), trained[k].numpy()), k
     assert not np.allclose(trained["local_mlp.4.weight"].numpy(), 0)
     assert load_weights(a / "model.safetensors").cfg.local == 2
-    assert _train(tiny_data, b, 2, *opts).exit_code == 0
-    assert _train(tiny_data, b, 4, "--resume").exit_code == 0
-    wb = load_file(b / "model.safetensors")
-    for k in trained:
-        assert np.array_equal(trained[k].numpy(), wb[k].numpy()), k
+    _resumes_to(tiny_data, b, opts, trained)
     bad = tmp_path / "bad"
     r = _train(tiny_data, bad, 2, "--passes", 2, "--local", 1)
     assert r.exit_code == 2 and "--local" in r.output and not bad.exists()
