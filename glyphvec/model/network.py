@@ -288,7 +288,7 @@ class GlyphNet(nn.Module):
 
     def freeze_first(self) -> None:
         """Hold the first pass fixed: no gradients, its batch norms in eval mode (a second
-        pass of its own is trained on top of it)."""
+        pass of its own, or the local correction, is trained on top of it)."""
         if self.second is None and not self.cfg.local:
             raise GlyphvecError("only a model with a second pass of its own (passes 2, "
                                 "second own) or a local correction (local > 0) can hold "

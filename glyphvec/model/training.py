@@ -71,8 +71,8 @@ class TrainConfig:
     compile: bool = False  # torch.compile the network (a one-off compile of ~40 s here)
     init: str = ""  # a new run starts from this model file's weights (network.grow_from)
     init_sha256: str = ""  # ... recorded by the run: which file it was
-    freeze_first: bool = False  # two passes, the second with its own weights: hold the
-    # first pass fixed (as --init gave it) and train the second alone
+    freeze_first: bool = False  # hold the network fixed (as --init gave it) and train only
+    # what sits on it: a second pass of its own, or the local correction
     model: ModelConfig = field(default_factory=ModelConfig)
 
     def to_dict(self) -> dict:
