@@ -159,6 +159,9 @@ def main():
                          "damaged input beside glyphvec's repair (filled, with its curves)")
     ap.add_argument("--sheet-letters", default="AGKRS")
     ap.add_argument("--passes", type=int, default=None, help="default: glyphvec repair's")
+    ap.add_argument("--local-passes", default=None,
+                    help="repair.REPAIR_LOCAL_PASSES: the passes (0 the first) whose prior "
+                         "takes a local correction, e.g. 0,4; 'none'")
     ap.add_argument("--gap-radius", type=float, default=None,
                     help="trace.GAP_RADIUS_PX (px at 128²; 1000: never fill from the prior)")
     ap.add_argument("--gap-grow", type=float, default=None, help="trace.GAP_GROW_PX")
@@ -181,6 +184,9 @@ def main():
     if args.gap_grow is not None:
         trace.GAP_GROW_PX = args.gap_grow
     passes = apps.REPAIR_PASSES if args.passes is None else args.passes
+    if args.local_passes is not None:
+        apps.REPAIR_LOCAL_PASSES = frozenset(
+            () if args.local_passes == "none" else map(int, args.local_passes.split(",")))
     pred = Predictor(args.model, "cpu")
     rng = np.random.default_rng(args.seed)
     methods = ("glyphvec repair", "glyphvec network only", "potrace")

@@ -285,6 +285,11 @@ def test_a_local_correction_grown_from_a_model_starts_as_it_and_learns_alone():
     with torch.no_grad():
         moved = m(x, letters)["points"]
     assert (moved - a["points"]).abs().max() > 1e-3
+    with torch.no_grad():  # without it (repair's prior): the network beneath, unchanged
+        beneath = m(x, letters, local=False)
+    assert torch.allclose(beneath["points"], a["points"], atol=1e-5)
+    assert torch.allclose(beneath["segments"], a["segments"], atol=1e-5)
+    assert set(beneath) == set(b)
     # the correction depends on where the point lies in the maps: another image moves
     # the same slot differently
     with torch.no_grad():
@@ -308,3 +313,11 @@ def test_a_local_correction_round_trips_through_its_file(tmp_path):
     with torch.no_grad():
         a, b = m(x, letters)["points"].numpy(), back(x, letters)["points"].numpy()
     assert np.abs(a - b).max() < 1e-6
+    from glyphvec.apps.predict import Predictor  # inference: with it, or beneath it
+    pred = Predictor(p, "cpu")
+    for local in (True, False):
+        with torch.no_grad():
+            want = m(x, letters, local=local)["points"].numpy()[:, :pred.topologies["A"].n_curves]
+        got = pred.predict([x[0, 0].numpy()], ["A"], local=local)[0]["points"]
+        assert np.abs(got - want[0]).max() < 1e-6
+    assert np.abs(pred.predict([x[0, 0].numpy()], ["A"])[0]["points"] - got).max() > 1e-3

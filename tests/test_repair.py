@@ -80,9 +80,9 @@ def test_each_repair_pass_shows_the_network_the_image_with_the_last_curves_fille
     seen, made = [], []
     real = pred.curves
 
-    def spy(rasters, chars, transforms):
+    def spy(rasters, chars, transforms, local=True):
         seen.append([np.array(r) for r in rasters])
-        return real(rasters, chars, transforms)
+        return real(rasters, chars, transforms, local)
     pred.curves = spy
     t = Transform(1 / 128, 1 / 128, 0, 0)
     one = repair_batch(pred, [img], [t], ["D"], steps=5, passes=1)[0]
@@ -198,7 +198,7 @@ def test_repair_keeps_the_prior_across_a_cut_instead_of_pinching_to_its_rims():
     truth = CurveSet(pts, Topology((len(ring),)), transform=t, character="I")
 
     class Prior:  # a network that knows the letter: the whole stem, whatever it sees
-        def curves(self, rasters, chars, transforms):
+        def curves(self, rasters, chars, transforms, local=True):
             return [CurveSet(truth.points.copy(), truth.topology, transform=t,
                              character="I") for _ in rasters]
     img = np.zeros((128, 128), np.uint8)
@@ -247,7 +247,7 @@ def test_the_passes_before_the_last_refine_a_share_of_the_steps(monkeypatch):
     pts = np.stack([box, 0.5 * (box + np.roll(box, -1, 0))], 1)
 
     class Prior:
-        def curves(self, rasters, chars, transforms):
+        def curves(self, rasters, chars, transforms, local=True):
             return [CurveSet(pts, Topology((4,)), transform=t, character="D") for _ in rasters]
     steps, real = [], refine_mod.refine
 
@@ -263,6 +263,30 @@ def test_the_passes_before_the_last_refine_a_share_of_the_steps(monkeypatch):
     steps.clear()
     apps.repair_batch(Prior(), [img], [t], ["D"], steps=8, passes=1)
     assert steps == [8]
+
+
+def test_each_repair_pass_takes_the_local_correction_as_the_passes_it_names(monkeypatch):
+    """A model with a local correction: the passes in REPAIR_LOCAL_PASSES take its
+    points, the others those of the network beneath it."""
+    from glyphvec.apps import repair as apps
+    from glyphvec.geometry.curves import CurveSet, Topology
+    from glyphvec.geometry.frame import Transform
+    t = Transform(1 / 128, 1 / 128, 0, 0)
+    box = np.array([[40, 20], [80, 20], [80, 100], [40, 100]]) / 128
+    pts = np.stack([box, 0.5 * (box + np.roll(box, -1, 0))], 1)
+    asked = []
+
+    class Prior:
+        def curves(self, rasters, chars, transforms, local=True):
+            asked.append(local)
+            return [CurveSet(pts, Topology((4,)), transform=t, character="D") for _ in rasters]
+    img = np.zeros((128, 128), np.uint8)
+    img[20:100, 40:80] = 255
+    for passes, want in (({0, 2}, [True, False, True]), (set(), [False, False, False])):
+        monkeypatch.setattr(apps, "REPAIR_LOCAL_PASSES", frozenset(passes))
+        asked.clear()
+        apps.repair_batch(Prior(), [img], [t], ["D"], steps=2, passes=3)
+        assert asked == want
 
 
 def test_specks_away_from_the_glyph_are_not_fitted_as_loops_of_their_own():
@@ -288,7 +312,7 @@ def test_specks_away_from_the_glyph_are_not_fitted_as_loops_of_their_own():
     bow = ring([[x0, y0], [x1, y1], [x1, y0], [x0, y1]])  # a prior that crosses itself
 
     class Prior:
-        def curves(self, rasters, chars, transforms):
+        def curves(self, rasters, chars, transforms, local=True):
             return [CurveSet(bow.points.copy(), bow.topology, transform=t,
                              character="I") for _ in rasters]
     img = np.zeros((128, 128), np.uint8)

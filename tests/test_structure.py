@@ -168,7 +168,7 @@ def test_repair_and_no_refine_write_no_curve_that_doubles_back():
                     [[0.7, 0.9], [0.7, 0.5]], [[0.7, 0.1], [0.5, 0.1]]])
 
     class Prior:
-        def curves(self, rasters, chars, transforms):
+        def curves(self, rasters, chars, transforms, local=True):
             return [CurveSet(pts, Topology((4,)), transform=t, character="D")
                     for _ in rasters]
     folded = Prior().curves([None], ["D"], [t])[0]
@@ -260,7 +260,7 @@ def test_mix_never_writes_a_folded_outline():
     flipped[1, 0], flipped[2, 0] = mine[2, 0], mine[1, 0]  # the top edge's ends swapped
 
     class Prior:
-        def curves(self, rasters, chars, transforms):
+        def curves(self, rasters, chars, transforms, local=True):
             return [CurveSet(mine, Topology((4,))), CurveSet(flipped, Topology((4,)))]
     t = Transform(1 / 128, 1 / 128, 0, 0)
     style = Query("D", np.zeros((128, 128), np.uint8), t, "style", box)
@@ -296,7 +296,7 @@ def test_repair_fits_a_glyph_whose_curves_still_cross(monkeypatch):
     pts = np.stack([on, 0.5 * (on + np.roll(on, -1, 0))], 1)
 
     class Prior:
-        def curves(self, rasters, chars, transforms):
+        def curves(self, rasters, chars, transforms, local=True):
             return [CurveSet(pts, Topology((4,)), transform=t, character="D")
                     for t in transforms]
     monkeypatch.setattr(R, "refine", lambda curves, targets, cfg=None: curves)

@@ -619,9 +619,9 @@ def test_distill_stopped_part_way_goes_on_and_ends_as_one_run(tiny_data, tiny_mo
     faces = []  # faces refined (one pred.curves call each)
     real = pred.curves
 
-    def spy(rasters, chars, transforms):
+    def spy(rasters, chars, transforms, local=True):
         faces.append(len(rasters))
-        return real(rasters, chars, transforms)
+        return real(rasters, chars, transforms, local)
     pred.curves = spy
     calls = []
 

@@ -274,3 +274,30 @@ def test_eval_scores_the_outline_as_written(quad_font, tiny_model, monkeypatch):
     r = ev.evaluate([(quad_font, 0, {}, "")], model=tiny_model, letters="DO", log=lambda m: None,
                     refine_steps=0)
     assert len(seen) == r["mean"]["glyphs"] > 0
+
+
+def test_a_polish_starts_beneath_a_local_correction_and_no_refine_takes_it(
+        tiny_model, quad_font, tmp_path):
+    """A model with a local correction: what is refined starts from the network beneath it
+    (so the refined outline is that network's), what is not is the correction's points."""
+    from dataclasses import replace
+    import torch
+    from glyphvec.model.network import GlyphNet, grow_from, load_weights, save_weights
+    base = load_weights(tiny_model)
+    m = GlyphNet(replace(base.cfg, local=1, local_hidden=8, local_patch=3))
+    grow_from(m, base)
+    with torch.no_grad():
+        m.local_mlp[-1].weight.normal_(0, 0.5)
+    save_weights(m.eval(), tmp_path / "local.safetensors")
+
+    def points(model, out, *flags):
+        r = run("vectorize", quad_font, "-o", tmp_path / out, "--model", model,
+                "--letters", "DO", "--format", "json", *flags)
+        assert r.exit_code == 0, r.output
+        doc = json.loads((tmp_path / out / "Quad-Regular" / "curves.json").read_text())
+        return [np.array(g["canvas"][0]) for g in doc["glyphs"]]
+    for a, b in zip(points(tiny_model, "b"), points(tmp_path / "local.safetensors", "l")):
+        assert np.array_equal(a, b)
+    raw = zip(points(tiny_model, "b0", "--no-refine"),
+              points(tmp_path / "local.safetensors", "l0", "--no-refine"))
+    assert any(a.shape != b.shape or np.abs(a - b).max() > 1e-3 for a, b in raw)

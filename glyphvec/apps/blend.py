@@ -125,7 +125,7 @@ def blend_masters(pred, paths: list[Path], letters: str | None, max_error: float
     """The masters: per font, its info and [(char, outline in the first font's units,
     advance)], every letter compatible across fonts; ``letters`` None: those every font
     has.  Errors name the font and letter."""
-    from glyphvec.apps.refine import LAST_RESORT_PX, refine_compatible
+    from glyphvec.apps.refine import LAST_RESORT_PX, polishes, refine_compatible
     from glyphvec.geometry.fitting import IncompatibleError
     from glyphvec.inputs.canvas import sample_letters
     from glyphvec.inputs.fonts import FontSource
@@ -148,7 +148,7 @@ def blend_masters(pred, paths: list[Path], letters: str | None, max_error: float
                              f"them with --letters)", p, e.glyph)
         samples.append(got)
     curves = [pred.curves([s.raster for s in S], [s.char for s in S],
-                          [s.transform for s in S]) for S in samples]
+                          [s.transform for s in S], not polishes(refine_steps)) for S in samples]
     try:
         refined = refine_compatible(curves, [[s.outline for s in S] for S in samples],
                                     refine_steps, max_error)

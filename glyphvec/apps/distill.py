@@ -160,7 +160,7 @@ def distill_dataset(pred, data_path: Path, name: str, limit: int | None = None,
         if not samples:
             continue
         curves = pred.curves([s.raster for s in samples], [s.char for s in samples],
-                             [s.transform for s in samples])
+                             [s.transform for s in samples], False)  # refined: polishes()
         outlines = [s.outline for s in samples]
         refined = (refine_clean(curves, outlines) if refiner == "clean"
                    else _gradient_targets(curves, outlines))

@@ -70,12 +70,12 @@ def evaluate(items, model=None, against=None, letters=None, device="auto", log=p
             log(f"glyphvec: error: {e}")
             continue
         if pred is not None:
+            from glyphvec.apps.refine import polishes, refined
             t0 = time.perf_counter()
             curves = pred.curves([s.raster for s in samples], [s.char for s in samples],
-                                 [s.transform for s in samples])
+                                 [s.transform for s in samples], not polishes(refine_steps))
             t_pred += time.perf_counter() - t0
             n_pred += len(samples)
-            from glyphvec.apps.refine import refined
             t0 = time.perf_counter()
             curves = refined(curves, [s.outline for s in samples], refine_steps, max_error,
                              network_only=True)

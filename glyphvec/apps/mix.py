@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 
 from glyphvec.apps.query import Query, load_query
-from glyphvec.apps.refine import refined
+from glyphvec.apps.refine import polishes, refined
 from glyphvec.errors import GlyphvecError
 from glyphvec.geometry.curves import CurveSet
 from glyphvec.geometry.outline import Outline
@@ -106,9 +106,10 @@ def mix_outline(pred, style_q: Query, structure_q: Query, refine_steps: int | No
     largest share of it in ``MIX_SHARES`` that does not is applied.  ``with_share``: also
     return that share."""
     from glyphvec.geometry.structure import problems
-    a, b = pred.curves([style_q.raster, structure_q.raster], [style_q.char] * 2,
-                       [style_q.transform, structure_q.transform])
     targets = [style_q.outline, structure_q.outline]
+    polish = all(t is not None for t in targets) and polishes(refine_steps)
+    a, b = pred.curves([style_q.raster, structure_q.raster], [style_q.char] * 2,
+                       [style_q.transform, structure_q.transform], not polish)
     if all(t is not None for t in targets):
         ra, rb = refined([a, b], targets, refine_steps)
         if ra.topology == rb.topology:

@@ -52,8 +52,10 @@ class Predictor:
     def has(self, ch: str) -> bool:
         return ch in self.alphabet
 
-    def predict(self, rasters: list[np.ndarray], letters: list[str]) -> list[dict]:
-        """``rasters``: (R, R) uint8 ink or float [0, 1]; returns points/strokes per glyph."""
+    def predict(self, rasters: list[np.ndarray], letters: list[str],
+                local: bool = True) -> list[dict]:
+        """``rasters``: (R, R) uint8 ink or float [0, 1]; returns points/strokes per glyph
+        (``local=False``: without the model's local correction, if it has one)."""
         torch = self.torch
         out = []
         for lo in range(0, len(rasters), self.batch):
@@ -62,7 +64,8 @@ class Predictor:
                           for x in rasters[lo: lo + self.batch]])
             li = torch.tensor([self.alphabet.index(c) for c in letters[lo: lo + self.batch]])
             with torch.no_grad():
-                o = self.model(torch.from_numpy(r)[:, None].to(self.device), li.to(self.device))
+                o = self.model(torch.from_numpy(r)[:, None].to(self.device), li.to(self.device),
+                               local=local)
             pts = o["points"].cpu().numpy().astype(np.float64)
             st = o["strokes"].cpu().numpy().astype(np.float64)
             for j, ch in enumerate(letters[lo: lo + self.batch]):
@@ -84,7 +87,7 @@ class Predictor:
         conf, idx = p.max(1)
         return [(self.alphabet[int(i)], float(c)) for i, c in zip(idx, conf)]
 
-    def curves(self, rasters, letters, transforms) -> list[CurveSet]:
-        res = self.predict(rasters, letters)
+    def curves(self, rasters, letters, transforms, local: bool = True) -> list[CurveSet]:
+        res = self.predict(rasters, letters, local)
         return [CurveSet(r["points"], self.topologies[ch], r["strokes"], t, ch, ch)
                 for r, ch, t in zip(res, letters, transforms)]

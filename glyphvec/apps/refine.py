@@ -426,6 +426,16 @@ def refine_compatible(curves: list[list[CurveSet]], outlines: list[list], steps:
     return out
 
 
+def polishes(steps: int | None) -> bool:
+    """Whether :func:`refined` (or :func:`refine_compatible`) with ``steps`` moves the
+    curves by gradient steps against their targets (the default, ``None``, does): then they
+    start from the network beneath a model's local correction, from which the polish ends
+    as before, where from the correction's points it ended 0.0013 px worse on the held-out
+    sans-serif faces (docs/model-card.md); without the polish the output is the network's
+    own points, and those are the correction's."""
+    return (POLISH_STEPS if steps is None else steps) > 0
+
+
 def refined(curves, targets, steps: int | None, max_error: float | None = None,
             max_curves: int = 96, network_only: bool = False):
     """The curves refined against their targets (canvas outlines) so that they stay right

@@ -33,6 +33,14 @@ REPAIR_SPECK_PX2 = 6.0  # contours smaller than this (px² at 128²) are noise, 
 REPAIR_PASSES = 5
 
 
+#: the passes (0 the first) whose prior takes the model's local correction, for a model
+#: with one (``ModelConfig.local``); the others take the network beneath it.  None: each
+#: pass refines, and with the correction in the later passes `repair` was worse (erase +
+#: salt-pepper 0.327 → 0.417 px), in the first only level within ±0.006 px; without
+#: refinement (``steps=0``) the prior is the correction's (docs/repair.md)
+REPAIR_LOCAL_PASSES: frozenset[int] = frozenset()
+
+
 #: the passes before the last refine this share of the steps: they only make the next
 #: pass's picture and fill, and the bench measured no loss from it (docs/repair.md)
 REPAIR_MID_SHARE = 0.25
@@ -63,7 +71,7 @@ def repair_batch(pred, rasters, transforms, chars, fulls=None, steps: int = REPA
     # the prior sees a despeckled copy (salt-and-pepper noise misleads the network,
     # docs/repair.md); refinement fits the image itself
     seen = [despeckle(r) for r in rasters]
-    curves = pred.curves(seen, chars, transforms)
+    curves = pred.curves(seen, chars, transforms, steps <= 0 or 0 in REPAIR_LOCAL_PASSES)
     if steps <= 0:
         return [straighten_folds(cs) for cs in curves]
     edges = []  # per glyph: the edge image, its level, its frame, its pixels per 128² pixel
@@ -98,7 +106,8 @@ def repair_batch(pred, rasters, transforms, chars, fulls=None, steps: int = REPA
         if n:  # the image with the last pass's curves filled in: a prior from a whole letter
             filled = [_filled(seen[k], curves[k]) for k in todo]
             for k, cs in zip(todo, pred.curves(filled, [chars[k] for k in todo],
-                                               [transforms[k] for k in todo])):
+                                               [transforms[k] for k in todo],
+                                               n in REPAIR_LOCAL_PASSES)):
                 curves[k] = cs
         targets = {k: target(k, curves[k]) for k in todo}
         ok = [k for k in todo if targets[k].contours]  # specks only: the network's

@@ -12,7 +12,7 @@ from pathlib import Path
 from glyphvec.errors import GlyphvecError
 from glyphvec.geometry.structure import problems
 from glyphvec.apps.query import recognised_letter
-from glyphvec.apps.refine import refined
+from glyphvec.apps.refine import polishes, refined
 from glyphvec.output.export import (build_ufo, char_file, glyph_svg, image_document,
                                      safe_stem, write_json, write_svg, write_ufo)
 from glyphvec.constants import FONT_SUFFIXES, IMAGE_SUFFIXES
@@ -43,7 +43,7 @@ def vectorize_font(pred, path: Path, out: Path, letters: str, force: bool,
     if not samples:
         raise GlyphvecError("no glyph of the requested letters could be vectorised", path)
     curves = pred.curves([s.raster for s in samples], [s.char for s in samples],
-                         [s.transform for s in samples])
+                         [s.transform for s in samples], not polishes(refine_steps))
     curves = refined(curves, [s.outline for s in samples], refine_steps, max_error)
     info = src.info
     written = [_written(cs) for cs in curves]
@@ -92,13 +92,15 @@ def vectorize_image(pred, path: Path, out: Path, letter: str | None, force: bool
     confidence = None
     if ch is None:  # neither --letter nor a one-letter file name: the classifier decides
         ch, confidence = recognised_letter(pred, s.ink, path)
-    cs = pred.curves([s.ink], [ch], [s.transform])[0]
+    target = None
     if refine_steps != 0:
         from glyphvec.geometry.trace import blur_target, iso_outline
         edge, level = blur_target(s.full)  # a blurred image: its edge, deconvolved
         target = iso_outline(edge, s.transform, level)
-        if target.contours:
-            cs = refined([cs], [target], refine_steps, max_error)[0]
+    polish = target is not None and bool(target.contours) and polishes(refine_steps)
+    cs = pred.curves([s.ink], [ch], [s.transform], not polish)[0]
+    if target is not None and target.contours:
+        cs = refined([cs], [target], refine_steps, max_error)[0]
     outline = cs.outline("source")  # image pixels, y down
     notes = _structure_warnings(path, [(cs.character, problems(outline))])
     if "svg" in formats:

@@ -326,9 +326,11 @@ class GlyphNet(nn.Module):
         ys = torch.linspace(-1, 1, H, device=logits.device)
         return torch.cat([(p.sum(2) * xs).sum(-1), (p.sum(3) * ys).sum(-1)], 1)
 
-    def forward(self, image, letter, classify: bool | None = None):
+    def forward(self, image, letter, classify: bool | None = None, local: bool = True):
         """``image`` (B, 1, R, R) ink in [0, 1]; ``letter`` (B,) index into the alphabet;
-        ``classify``: also the letter classifier's logits (default: while training).
+        ``classify``: also the letter classifier's logits (default: while training);
+        ``local=False``: the points of the network beneath a local correction, without it
+        (``repair``'s prior, docs/repair.md).
 
         Returns a dict: ``points`` (B, C, 2, 2), ``strokes`` (B, C), ``segments``
         (B, C, 3, 2), ``mask`` (B, C), ``template`` (B, C, 2, 2); with two passes also
@@ -340,7 +342,7 @@ class GlyphNet(nn.Module):
             with torch.set_grad_enabled(torch.is_grad_enabled() and not self.frozen_first):
                 out = self._pass(image, None, letter, tpl, base)
             if self.cfg.local:
-                out = self._local(out)
+                out = self._local(out) if local else _without_local(out)
         else:
             own = self.second is not None
             with torch.set_grad_enabled(torch.is_grad_enabled() and not self.frozen_first):
@@ -453,6 +455,11 @@ class GlyphNet(nn.Module):
         if self.classifier is None:
             raise GlyphvecError("this model has no letter classifier; give the letter")
         return torch.softmax(self.classifier(image), -1)
+
+
+def _without_local(out: dict) -> dict:
+    out.pop("_local_in")
+    return out
 
 
 def n_params(model: nn.Module) -> int:
