@@ -127,12 +127,17 @@ def main():
         net = pred.curves([s.raster for s in S], [s.char for s in S], [s.transform for s in S])
         t_net = time.perf_counter() - t0
         runs = {"network": (net, t_net)}
+        # a polish starts beneath a local correction (refine.polishes), as vectorize's does
         t0 = time.perf_counter()
-        runs["refined"] = (refined(net, [s.outline for s in S], None), t_net +
+        start = pred.curves([s.raster for s in S], [s.char for s in S],
+                            [s.transform for s in S], False)
+        t_net = time.perf_counter() - t0
+        t0 = time.perf_counter()
+        runs["refined"] = (refined(start, [s.outline for s in S], None), t_net +
                            time.perf_counter() - t0)
         for t in tols:
             t0 = time.perf_counter()
-            ad = refined(net, [s.outline for s in S], None, t)
+            ad = refined(start, [s.outline for s in S], None, t)
             runs[f"adaptive {t:g} px"] = (ad, t_net + time.perf_counter() - t0)
         for m, (curves, secs) in runs.items():
             for s, cs in zip(S, curves):

@@ -21,7 +21,7 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 from glyphvec.apps.predict import Predictor  # noqa: E402
-from glyphvec.apps.refine import refined  # noqa: E402
+from glyphvec.apps.refine import polishes, refined  # noqa: E402
 from glyphvec.apps.vectorize import written_outline  # noqa: E402
 from glyphvec.constants import RES  # noqa: E402
 from glyphvec.geometry.fitting import sample_contour  # noqa: E402
@@ -56,7 +56,8 @@ def main() -> None:
     pred = Predictor(args.model, "cpu")
     # "network": the model's curves, folds straightened (what `glyphvec eval --no-refine`
     # scores); "--no-refine": what `vectorize --no-refine` writes (a glyph that is still
-    # not clean fitted to its outline without the polish)
+    # not clean fitted to its outline without the polish); a polish starts beneath a local
+    # correction, as vectorize's does
     modes = {"network": (0, None, True), "--no-refine": (0, None, False),
              "refined": (None, None, False), "adaptive": (None, args.max_error, False)}
     acc = {m: {"clean": 0, "n": 0, "hit": 0, "corners": 0, "ch": [], "iou": [], "t": []}
@@ -66,7 +67,7 @@ def main() -> None:
         for m, (steps, me, raw) in modes.items():
             t0 = time.perf_counter()
             cur = pred.curves([s.raster for s in S], [s.char for s in S],
-                              [s.transform for s in S])
+                              [s.transform for s in S], not polishes(steps))
             out = refined(cur, [s.outline for s in S], steps, me, network_only=raw)
             a = acc[m]
             a["t"].append(time.perf_counter() - t0)

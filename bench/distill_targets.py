@@ -45,7 +45,7 @@ def main() -> None:
         ch, ref = d.alphabet[int(row["letter"])], d.faces[int(row["face"])]
         s = sample_glyph(FontSource(ref["file"], ref.get("face_index", 0),
                                     ref.get("location") or None).glyph(ch))
-        net = pred.curves([s.raster], [ch], [s.transform])[0]
+        net = pred.curves([s.raster], [ch], [s.transform], False)[0]  # as distill starts
         n = net.topology.n_curves
         tgt = CurveSet(row["target"][:n].astype(np.float64), net.topology)
         truth = torch.tensor(row["points"].astype(np.float32))
