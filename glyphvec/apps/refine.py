@@ -428,11 +428,11 @@ def refine_compatible(curves: list[list[CurveSet]], outlines: list[list], steps:
 
 def polishes(steps: int | None) -> bool:
     """Whether :func:`refined` (or :func:`refine_compatible`) with ``steps`` moves the
-    curves by gradient steps against their targets (the default, ``None``, does): then they
-    start from the network beneath a model's local correction, from which the polish ends
-    as before, where from the correction's points it ended 0.0013 px worse on the held-out
-    sans-serif faces (docs/model-card.md); without the polish the output is the network's
-    own points, and those are the correction's."""
+    curves by gradient steps against their targets (the default, ``None``, does). Then they
+    start from the network beneath a model's local correction: from there the polish ends
+    where it did without the correction, while from the first correction's points it ended
+    0.0013 px worse on the corpus' held-out sans-serif faces (docs/training.md). Without the
+    polish the output is the network's own points, and those are the correction's."""
     return (POLISH_STEPS if steps is None else steps) > 0
 
 

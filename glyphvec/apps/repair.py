@@ -35,9 +35,10 @@ REPAIR_PASSES = 5
 
 #: the passes (0 the first) whose prior takes the model's local correction, for a model
 #: with one (``ModelConfig.local``); the others take the network beneath it.  None: each
-#: pass refines, and with the correction in the later passes `repair` was worse (erase +
-#: salt-pepper 0.327 → 0.417 px), in the first only level within ±0.006 px; without
-#: refinement (``steps=0``) the prior is the correction's (docs/repair.md)
+#: pass refines, and with the correction in every pass `repair` was worse (erase +
+#: salt-pepper 0.327 → 0.417 px), with it in the first pass alone no better (every
+#: condition within 0.006 px); without refinement (``steps=0``) the prior is the
+#: correction's (docs/repair.md)
 REPAIR_LOCAL_PASSES: frozenset[int] = frozenset()
 
 

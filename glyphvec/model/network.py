@@ -330,7 +330,7 @@ class GlyphNet(nn.Module):
         """``image`` (B, 1, R, R) ink in [0, 1]; ``letter`` (B,) index into the alphabet;
         ``classify``: also the letter classifier's logits (default: while training);
         ``local=False``: the points of the network beneath a local correction, without it
-        (``repair``'s prior, docs/repair.md).
+        (where a polish follows, and ``repair``'s passes: docs/model-card.md).
 
         Returns a dict: ``points`` (B, C, 2, 2), ``strokes`` (B, C), ``segments``
         (B, C, 3, 2), ``mask`` (B, C), ``template`` (B, C, 2, 2); with two passes also
