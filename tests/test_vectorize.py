@@ -301,3 +301,53 @@ def test_a_polish_starts_beneath_a_local_correction_and_no_refine_takes_it(
     raw = zip(points(tiny_model, "b0", "--no-refine"),
               points(tmp_path / "local.safetensors", "l0", "--no-refine"))
     assert any(a.shape != b.shape or np.abs(a - b).max() > 1e-3 for a, b in raw)
+
+
+def test_an_image_s_no_refine_glyph_that_folds_is_fitted_to_its_edge(tmp_path):
+    """`vectorize IMAGE --no-refine`, as for a font: the network's curves where they are
+    clean, and a glyph whose curves cross fitted to the image's edge (the CLI's promise)."""
+    from PIL import Image, ImageDraw
+    from glyphvec.apps.vectorize import vectorize_image
+    from glyphvec.geometry.curves import CurveSet, Topology
+    from glyphvec.geometry.outline import Outline
+    from glyphvec.geometry.structure import problems
+    im = Image.new("L", (128, 128), 255)
+    ImageDraw.Draw(im).rectangle([50, 20, 77, 107], fill=0)
+    im.save(tmp_path / "I.png")
+
+    def ring(corners):
+        r = np.array(corners, float) / 128
+        return np.stack([r, 0.5 * (r + np.roll(r, -1, 0))], 1)
+    shapes = {"bow": ring([[50, 20], [78, 108], [78, 20], [50, 108]]),  # crosses itself
+              "box": ring([[51, 21], [77, 21], [77, 107], [51, 107]])}
+
+    class Pred:
+        shape = "bow"
+
+        def has(self, ch):
+            return ch == "I"
+
+        def identity(self):
+            return {"model": "fake", "model_sha256": "0"}
+
+        def curves(self, rasters, chars, transforms, local=True):
+            return [CurveSet(shapes[self.shape].copy(), Topology((4,)), transform=t,
+                             character="I") for t in transforms]
+    pred = Pred()
+    for shape in ("bow", "box"):
+        pred.shape = shape
+        out = tmp_path / shape
+        vectorize_image(pred, tmp_path / "I.png", out, "I", False, refine_steps=0,
+                        formats=("json",))
+        g = json.loads((out / "I.json").read_text())["glyphs"][0]
+        loops = []
+        for lp in g["pixels"]:
+            p = np.array(lp, float).reshape(-1, 2, 2)
+            loops.append(np.concatenate([p, np.roll(p[:, 0], -1, 0)[:, None]], 1))
+        assert not problems(Outline(loops)), shape
+        if shape == "box":  # clean as it came: the network's own points, unmoved
+            from glyphvec.inputs.images import load_image
+            t = load_image(tmp_path / "I.png").transform
+            want = CurveSet(shapes["box"], Topology((4,)), transform=t).outline("source")
+            assert np.allclose(np.array(g["pixels"][0], float)[0::2],
+                               want.contours[0][:, 0], atol=1e-6)

@@ -92,14 +92,12 @@ def vectorize_image(pred, path: Path, out: Path, letter: str | None, force: bool
     confidence = None
     if ch is None:  # neither --letter nor a one-letter file name: the classifier decides
         ch, confidence = recognised_letter(pred, s.ink, path)
-    target = None
-    if refine_steps != 0:
-        from glyphvec.geometry.trace import blur_target, iso_outline
-        edge, level = blur_target(s.full)  # a blurred image: its edge, deconvolved
-        target = iso_outline(edge, s.transform, level)
-    polish = target is not None and bool(target.contours) and polishes(refine_steps)
+    from glyphvec.geometry.trace import blur_target, iso_outline
+    edge, level = blur_target(s.full)  # a blurred image: its edge, deconvolved
+    target = iso_outline(edge, s.transform, level)
+    polish = bool(target.contours) and polishes(refine_steps)
     cs = pred.curves([s.ink], [ch], [s.transform], not polish)[0]
-    if target is not None and target.contours:
+    if target.contours:  # --no-refine too: a glyph that folds is fitted to it, as a font's
         cs = refined([cs], [target], refine_steps, max_error)[0]
     outline = cs.outline("source")  # image pixels, y down
     notes = _structure_warnings(path, [(cs.character, problems(outline))])
