@@ -287,6 +287,9 @@ def test_each_repair_pass_takes_the_local_correction_as_the_passes_it_names(monk
         asked.clear()
         apps.repair_batch(Prior(), [img], [t], ["D"], steps=2, passes=3)
         assert asked == want
+    asked.clear()  # the network alone (no refinement): the correction's prior
+    apps.repair_batch(Prior(), [img], [t], ["D"], steps=0, passes=3)
+    assert asked == [True]
 
 
 def test_specks_away_from_the_glyph_are_not_fitted_as_loops_of_their_own():
