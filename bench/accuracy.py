@@ -127,11 +127,12 @@ def main():
         net = pred.curves([s.raster for s in S], [s.char for s in S], [s.transform for s in S])
         t_net = time.perf_counter() - t0
         runs = {"network": (net, t_net)}
-        # a polish starts beneath a local correction (refine.polishes), as vectorize's does
-        t0 = time.perf_counter()
-        start = pred.curves([s.raster for s in S], [s.char for s in S],
-                            [s.transform for s in S], False)
-        t_net = time.perf_counter() - t0
+        start = net
+        if pred.model.cfg.local:  # a polish starts beneath the correction, as vectorize's
+            t0 = time.perf_counter()
+            start = pred.curves([s.raster for s in S], [s.char for s in S],
+                                [s.transform for s in S], False)
+            t_net = time.perf_counter() - t0
         t0 = time.perf_counter()
         runs["refined"] = (refined(start, [s.outline for s in S], None), t_net +
                            time.perf_counter() - t0)

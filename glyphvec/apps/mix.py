@@ -107,10 +107,11 @@ def mix_outline(pred, style_q: Query, structure_q: Query, refine_steps: int | No
     return that share."""
     from glyphvec.geometry.structure import problems
     targets = [style_q.outline, structure_q.outline]
-    polish = all(t is not None for t in targets) and polishes(refine_steps)
+    outlined = all(t is not None for t in targets)
     a, b = pred.curves([style_q.raster, structure_q.raster], [style_q.char] * 2,
-                       [style_q.transform, structure_q.transform], not polish)
-    if all(t is not None for t in targets):
+                       [style_q.transform, structure_q.transform],
+                       not (outlined and polishes(refine_steps)))
+    if outlined:
         ra, rb = refined([a, b], targets, refine_steps)
         if ra.topology == rb.topology:
             a, b = ra, rb

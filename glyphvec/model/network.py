@@ -342,7 +342,9 @@ class GlyphNet(nn.Module):
             with torch.set_grad_enabled(torch.is_grad_enabled() and not self.frozen_first):
                 out = self._pass(image, None, letter, tpl, base)
             if self.cfg.local:
-                out = self._local(out) if local else _without_local(out)
+                inputs = out.pop("_local_in")  # the samples' sources, kept by _pass
+                if local:
+                    out = self._local(out, *inputs)
         else:
             own = self.second is not None
             with torch.set_grad_enabled(torch.is_grad_enabled() and not self.frozen_first):
@@ -419,12 +421,11 @@ class GlyphNet(nn.Module):
             out["_local_in"] = (image, maps[0], maps[1], h)
         return out
 
-    def _local(self, out: dict) -> dict:
+    def _local(self, out: dict, image, m0, m1, h) -> dict:
         """The local correction (``cfg.local`` rounds): each point's logit moved by a small
         network of the first two stages' maps sampled where the point lies (and, with
         ``local_patch``, the image on a patch around it), its slot and the glyph's fully
         connected layer."""
-        image, m0, m1, h = out.pop("_local_in")
         B, C = out["points"].shape[:2]
         m0, m1 = m0.float(), m1.float()
         k = self.cfg.local_patch
@@ -455,11 +456,6 @@ class GlyphNet(nn.Module):
         if self.classifier is None:
             raise GlyphvecError("this model has no letter classifier; give the letter")
         return torch.softmax(self.classifier(image), -1)
-
-
-def _without_local(out: dict) -> dict:
-    out.pop("_local_in")
-    return out
 
 
 def n_params(model: nn.Module) -> int:
