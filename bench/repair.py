@@ -185,8 +185,11 @@ def main():
         trace.GAP_GROW_PX = args.gap_grow
     passes = apps.REPAIR_PASSES if args.passes is None else args.passes
     if args.local_passes is not None:
-        apps.REPAIR_LOCAL_PASSES = frozenset(
-            () if args.local_passes == "none" else map(int, args.local_passes.split(",")))
+        try:
+            apps.REPAIR_LOCAL_PASSES = frozenset(
+                () if args.local_passes == "none" else map(int, args.local_passes.split(",")))
+        except ValueError:
+            ap.error(f"--local-passes {args.local_passes!r}: pass numbers like 0,4, or 'none'")
     pred = Predictor(args.model, "cpu")
     rng = np.random.default_rng(args.seed)
     methods = ("glyphvec repair", "glyphvec network only", "potrace")
