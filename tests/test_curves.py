@@ -58,3 +58,18 @@ def test_split_keeps_the_geometry_and_the_origin():
     assert two.to_json()["origin"] == two.origin.tolist()
     # splitting again keeps tracing back to the template curve
     assert two.split({2: 0.5}).origin.tolist()[:4] == [0, 1, 1, 1]
+
+
+def test_an_outline_draws_straight_segments_as_lines_and_the_rest_as_curves():
+    """A segment whose control point is its chord's midpoint (to 1e-9 of the coordinates'
+    size) is drawn as a line; one off it by more, as a quadratic."""
+    from glyphvec.geometry.outline import Outline
+    c = np.array([[[0, 0], [500, 0], [1000, 0]],                      # a line
+                  [[1000, 0], [1000, 500 + 1e-7], [1000, 1000]],      # within 1e-9 × 1000
+                  [[1000, 1000], [500, 1500], [0, 1000]],             # a curve
+                  [[0, 1000], [0, 500 + 1e-5], [0, 0]]], float)       # a curve, just off
+    rec = RecordingPen()
+    Outline([c]).draw(rec)
+    assert [op for op, _ in rec.value] == ["moveTo", "lineTo", "lineTo", "qCurveTo",
+                                           "qCurveTo", "closePath"]
+    assert rec.value[3][1] == ((500.0, 1500.0), (0.0, 1000.0))

@@ -42,8 +42,8 @@ class Outline:
     def draw(self, pen: AbstractPen) -> None:
         for c in self.contours:
             pen.moveTo(tuple(c[0, 0]))
-            for p0, p1, p2 in c:
-                if _is_line(p0, p1, p2):
+            for (_, p1, p2), line in zip(c, _lines(c)):
+                if line:
                     pen.lineTo(tuple(p2))
                 else:
                     pen.qCurveTo(tuple(p1), tuple(p2))
@@ -86,11 +86,15 @@ class Outline:
         return sample_segments(self.segments, n)
 
 
-def _is_line(p0, p1, p2) -> bool:
-    """Is the control point the chord's midpoint (a straight segment)?"""
-    mid = (np.asarray(p0) + np.asarray(p2)) / 2
-    scale = max(1.0, float(np.abs(mid).max()))
-    return bool(np.allclose(p1, mid, atol=1e-9 * scale, rtol=0))
+def _lines(c: np.ndarray) -> np.ndarray:
+    """For each segment of a contour ``(N, 3, 2)``: is its control point the chord's
+    midpoint (a straight segment), to within 1e-9 of the coordinates' size?  All at once:
+    a traced contour has thousands of segments, and a test per segment made drawing them
+    the slowest part of reading a blurred picture."""
+    c = np.asarray(c, dtype=float)
+    mid = (c[:, 0] + c[:, 2]) / 2
+    scale = np.maximum(1.0, np.abs(mid).max(1))
+    return (np.abs(c[:, 1] - mid) <= (1e-9 * scale)[:, None]).all(1)
 
 
 def _signed_area(c: np.ndarray) -> float:
