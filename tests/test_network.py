@@ -300,6 +300,40 @@ def test_a_local_correction_grown_from_a_model_starts_as_it_and_learns_alone():
         GlyphNet(replace(cfg, local=1, passes=2))
 
 
+def test_a_correction_grown_with_a_far_patch_and_neighbours_starts_where_it_was():
+    """local_far and local_neighbours add inputs at the end of the correction's first layer:
+    grown from a correction without them it returns the same points; once those inputs
+    are heard they move the points, and the neighbours are the points before and after
+    each point along its contour."""
+    from dataclasses import replace
+    from glyphvec.model.network import grow_from, neighbour_index
+    cfg = ModelConfig(widths=(8, 16), blocks=(1, 1), condition="film", embed=16, hidden=32,
+                      local=2, local_hidden=16, local_patch=3)
+    src = _trained_like(cfg)
+    with torch.no_grad():
+        src.local_mlp[-1].weight.normal_(0, 0.05)
+    m = GlyphNet(replace(cfg, local_far=3, local_neighbours=True))
+    notes = grow_from(m, src)
+    assert notes == ["local_mlp.0.weight: (16, 129) → (16, 142)"]  # 9 far samples, 4 offsets
+    m.eval()
+    x, letters = torch.rand(3, 1, 128, 128), torch.tensor([0, 1, 14])
+    with torch.no_grad():
+        a, b = src(x, letters)["points"], m(x, letters)["points"]
+        assert torch.allclose(a, b, atol=1e-6)
+        for cols in (slice(129, 138), slice(138, 142)):  # the far patch, the offsets
+            m.local_mlp[0].weight.zero_()
+            grow_from(m, src)
+            m.local_mlp[0].weight[:, cols].normal_(0, 0.5)
+            assert (m(x, letters)["points"] - a).abs().max() > 1e-4
+    nxt = src.tpl_next[letters]
+    before, after = neighbour_index(nxt)
+    n = 2 * nxt.shape[1]
+    assert torch.equal(torch.gather(before, 1, after), torch.arange(n).expand(3, n))
+    for c in range(nxt.shape[1]):  # a start point follows the last curve's control point
+        assert after[0, 2 * c] == 2 * c + 1 and after[0, 2 * c + 1] == 2 * nxt[0, c]
+        assert before[0, 2 * int(nxt[0, c])] == 2 * c + 1
+
+
 def test_a_local_correction_round_trips_through_its_file(tmp_path):
     import numpy as np
     m = _trained_like(ModelConfig(widths=(8, 16), blocks=(1, 1), local=1, local_hidden=16))

@@ -763,3 +763,8 @@ def test_a_local_correction_trains_on_a_model_held_fixed(tiny_data, tmp_path):
     assert r.exit_code == 2 and "--local" in r.output and not bad.exists()
     r = _train(tiny_data, bad, 2, "--local-patch", 3)
     assert r.exit_code == 2 and "--local N" in r.output and not bad.exists()
+    for extra in (("--local-far", 3), ("--local-neighbours",)):
+        r = _train(tiny_data, bad, 2, *extra)
+        assert r.exit_code == 2 and "--local N" in r.output and not bad.exists()
+    r = _train(tiny_data, bad, 2, "--local", 1, "--local-patch", 0, "--local-far", 3)
+    assert r.exit_code == 2 and "--local-patch 0" in r.output and not bad.exists()

@@ -82,6 +82,11 @@ def _given_on_command_line(given: dict, renames: dict) -> dict:
 @click.option("--local-patch", default=5, show_default=True, type=click.IntRange(0, 15),
               help="Model, with --local: the image itself sampled on a patch of N×N points "
               "a pixel apart around each point, beside the maps (0: the maps alone).")
+@click.option("--local-far", default=0, show_default=True, type=click.IntRange(0, 9),
+              help="Model, with --local-patch: also a second patch of that size, its points "
+              "N pixels apart, on the image averaged over N×N squares (0: none).")
+@click.option("--local-neighbours", is_flag=True, help="Model, with --local: each point "
+              "also given its offsets to the points before and after it on its contour.")
 @click.option("--blocks", default=None, help="Residual blocks per stage, e.g. 1,2,2,1 "
               "(default: one each).")
 @click.option("--template-hold", default=1500, show_default=True,
@@ -125,7 +130,8 @@ def train(data, out, steps, batch, lr, loss, no_surface, alignment, templates, c
           val_every, val_samples, width, seed, device, threads, coords, pool, template_hold,
           template_decay, time_limit, resume, align_region, lr_schedule, lr_from, no_classifier,
           damage, damage_mix, precision, compile_, distill, distill_weight, condition, blocks,
-          passes, recipe, init, template_alpha, hidden, second, freeze_first, local, local_patch):
+          passes, recipe, init, template_alpha, hidden, second, freeze_first, local, local_patch,
+          local_far, local_neighbours):
     """Train the predictor (also under torchrun --nproc_per_node=N)."""
     from glyphvec.model.checkpoint import resumed_settings
     from glyphvec.model.network import ModelConfig
@@ -142,6 +148,12 @@ def train(data, out, steps, batch, lr, loss, no_surface, alignment, templates, c
     if "local_patch" in given and not local:
         raise click.UsageError("--local-patch is part of the local correction: only with "
                                "--local N")
+    for name in ("local_far", "local_neighbours"):
+        if name in given and not local:
+            raise click.UsageError(f"--{name.replace('_', '-')} is part of the local "
+                                   f"correction: only with --local N")
+    if local_far and not local_patch:
+        raise click.UsageError("--local-far is a second image patch: not with --local-patch 0")
     if local and passes != 1:
         raise click.UsageError("--local is a correction of a one-pass model: not with "
                                "--passes 2")
@@ -150,7 +162,9 @@ def train(data, out, steps, batch, lr, loss, no_surface, alignment, templates, c
     mc = ModelConfig(templates=templates, coords=coords, pool=pool, condition=condition,
                      passes=passes, second=second, classifier=not no_classifier,
                      hidden=hidden, local=local,
-                     local_patch=local_patch if local else 0)
+                     local_patch=local_patch if local else 0,
+                     local_far=local_far if local else 0,
+                     local_neighbours=local_neighbours and bool(local))
     if recipe == "shipped":
         m = SHIPPED_RECIPE["model"]
         if "condition" not in given:

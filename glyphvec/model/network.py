@@ -65,6 +65,10 @@ class ModelConfig:
     local_hidden: int = 128
     local_patch: int = 0  # with local: also the input image sampled on a patch of this
     # many by this many points a pixel apart around the point (0: none)
+    local_far: int = 0  # with local_patch: also a second patch of that size, its points this
+    # many pixels apart, on the image averaged over squares of that side (0: none)
+    local_neighbours: bool = False  # with local: each point also given its offsets to the
+    # points before and after it along its contour (what a fold or a crossing is made of)
     classifier: bool = True  # a small separate CNN that recognises the letter from the image
     classifier_arch: str = "conv4"  # "conv4" (trained beside the predictor) or "res"
     placement: dict = field(default_factory=lambda: dict(PLACEMENT))
@@ -253,8 +257,9 @@ class GlyphNet(nn.Module):
             self.local_slot = nn.Embedding(2 * cfg.max_curves, 32)
             self.local_glyph = nn.Linear(cfg.hidden, 64)
             self.local_mlp = nn.Sequential(
-                nn.Linear(cfg.widths[0] + cfg.widths[1] + cfg.local_patch ** 2 + 32 + 64,
-                          cfg.local_hidden),
+                nn.Linear(cfg.widths[0] + cfg.widths[1] + cfg.local_patch ** 2 + 32 + 64
+                          + (cfg.local_patch ** 2 if cfg.local_far else 0)
+                          + (4 if cfg.local_neighbours else 0), cfg.local_hidden),
                 nn.ReLU(), nn.Linear(cfg.local_hidden, cfg.local_hidden), nn.ReLU(),
                 nn.Linear(cfg.local_hidden, 2))
             nn.init.zeros_(self.local_mlp[-1].weight)
@@ -424,15 +429,23 @@ class GlyphNet(nn.Module):
     def _local(self, out: dict, image, m0, m1, h) -> dict:
         """The local correction (``cfg.local`` rounds): each point's logit moved by a small
         network of the first two stages' maps sampled where the point lies (and, with
-        ``local_patch``, the image on a patch around it), its slot and the glyph's fully
-        connected layer."""
+        ``local_patch``, the image on a patch around it; with ``local_far``, on a wider
+        patch of the averaged image; with ``local_neighbours``, its offsets to the points
+        before and after it on its contour), its slot and the glyph's fully connected
+        layer.  The inputs added by the later options come last, so a model grown with
+        them (zero weights for the new inputs) starts where its source was."""
         B, C = out["points"].shape[:2]
         m0, m1 = m0.float(), m1.float()
-        k = self.cfg.local_patch
+        k, far = self.cfg.local_patch, self.cfg.local_far
+        R = image.shape[-1]
         if k:  # offsets a pixel apart, in grid_sample's units (2 / R a pixel)
-            R = image.shape[-1]
             o = (torch.arange(k, device=image.device, dtype=torch.float32) - (k - 1) / 2) * 2 / R
             patch = torch.stack(torch.meshgrid(o, o, indexing="xy"), -1).reshape(1, 1, k * k, 2)
+            if far:
+                blurred = F.avg_pool2d(image.float(), far, stride=1, padding=far // 2,
+                                       count_include_pad=True)[..., :R, :R]
+        if self.cfg.local_neighbours:
+            before, after = neighbour_index(out["next"])
         slot = self.local_slot.weight[None].expand(B, -1, -1)  # (B, 2C, 32)
         glyph = self.local_glyph(h.float())[:, None].expand(-1, 2 * C, -1)
         logit = torch.logit(out["points"].float().reshape(B, 2 * C, 2).clamp(1e-4, 1 - 1e-4))
@@ -445,7 +458,14 @@ class GlyphNet(nn.Module):
             if k:
                 feats.append(F.grid_sample(image.float(), g + patch, mode="bilinear",
                                            padding_mode="zeros", align_corners=False)[:, 0])
-            logit = logit + self.local_mlp(torch.cat(feats + [slot, glyph], -1))
+            extra = []
+            if k and far:
+                extra.append(F.grid_sample(blurred, g + patch * far, mode="bilinear",
+                                           padding_mode="zeros", align_corners=False)[:, 0])
+            if self.cfg.local_neighbours:  # in units of 8 pixels
+                scale = R / NEIGHBOUR_PX
+                extra += [(_take(pts, before) - pts) * scale, (_take(pts, after) - pts) * scale]
+            logit = logit + self.local_mlp(torch.cat(feats + [slot, glyph] + extra, -1))
         points = torch.sigmoid(logit).view(B, C, 2, 2)
         out["points"] = points
         out["segments"] = segments_from_points(points, out["next"])
@@ -456,6 +476,27 @@ class GlyphNet(nn.Module):
         if self.classifier is None:
             raise GlyphvecError("this model has no letter classifier; give the letter")
         return torch.softmax(self.classifier(image), -1)
+
+
+#: the local correction's offsets to a point's neighbours are given in units of this many pixels
+NEIGHBOUR_PX = 8.0
+
+
+def neighbour_index(nxt):
+    """(B, C) next curve of each curve → (before, after): (B, 2C) index of the point before
+    and after each of the 2C points (curve c's start is point 2c, its control 2c + 1)
+    along its contour."""
+    B, C = nxt.shape
+    c = torch.arange(C, device=nxt.device).expand(B, C)
+    prev = torch.empty_like(nxt).scatter_(1, nxt, c)  # the curve whose next is c
+    before = torch.stack([2 * prev + 1, 2 * c], -1).reshape(B, 2 * C)
+    after = torch.stack([2 * c + 1, 2 * nxt], -1).reshape(B, 2 * C)
+    return before, after
+
+
+def _take(pts, idx):
+    """(B, N, 2) points, (B, N) index → (B, N, 2) the points at the index."""
+    return torch.gather(pts, 1, idx[..., None].expand(-1, -1, pts.shape[-1]))
 
 
 def n_params(model: nn.Module) -> int:
