@@ -168,3 +168,29 @@ def test_installed_type1_font():
     ch = next(c for c in "AHOx" if src.has(c))
     g = src.glyph(ch)
     assert not g.outline.is_empty()
+
+
+def test_a_font_with_out_of_range_timestamps_reads_without_fonttools_noise(tmp_path, caplog):
+    """A 'head' table whose times fontTools finds out of range (Lato's) is read without its
+    warning: glyphvec reads neither time, and the warning names no file."""
+    import logging
+    from fontTools.ttLib import TTFont
+    from glyphvec.inputs.fonts import FontSource
+    from tests.conftest import _ttf, draw_box
+    fb = _ttf({"A": lambda p: draw_box(p, 100, 0, 700, 700)}, {ord("A"): "A"})
+    fb.font["head"].created = 1000  # 1904 plus 1000 s: "before 1970" to fontTools
+    path = tmp_path / "Old-Regular.ttf"
+    fb.font.save(str(path))
+    head_log = logging.getLogger("fontTools.ttLib.tables._h_e_a_d")
+    with caplog.at_level(logging.WARNING):
+        level = head_log.level
+        try:  # the font does draw the warning when nothing holds it back
+            head_log.setLevel(logging.NOTSET)
+            TTFont(str(path))["head"]
+        finally:
+            head_log.setLevel(level)
+        assert any("timestamp" in r.getMessage() for r in caplog.records)
+        caplog.clear()
+        glyph = FontSource(path).glyph("A")
+    assert len(glyph.outline.contours) == 1
+    assert not [r for r in caplog.records if "timestamp" in r.getMessage()]

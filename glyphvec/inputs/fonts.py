@@ -18,6 +18,7 @@ Per glyph, in this order (each a pen in the chain, see docs/design.md, The data 
 """
 from __future__ import annotations
 
+import logging
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -25,6 +26,11 @@ from pathlib import Path
 from glyphvec.constants import FONT_SUFFIXES
 from glyphvec.errors import FontError, GlyphError, GlyphvecError
 from glyphvec.geometry.outline import Outline, QuadSegmentPen
+
+# fontTools warns, on stderr and without the file's name, when a 'head' table's creation or
+# modification time is out of range (Lato's are, among widely used fonts); glyphvec reads
+# neither time, so the warning is noise on every run over such a font
+logging.getLogger("fontTools.ttLib.tables._h_e_a_d").setLevel(logging.ERROR)
 
 #: cu2qu tolerance, as a fraction of the em (issue: ≤ 1/1000 em).
 CU2QU_TOLERANCE_EM = 1.0 / 1000
