@@ -298,6 +298,9 @@ def test_a_local_correction_grown_from_a_model_starts_as_it_and_learns_alone():
     assert not torch.allclose(other["points"] - moved, base["points"] - a["points"])
     with pytest.raises(GlyphvecError, match="one-pass"):
         GlyphNet(replace(cfg, local=1, passes=2))
+    for far, patch in ((4, 3), (3, 0)):
+        with pytest.raises(GlyphvecError, match="local_far"):
+            GlyphNet(replace(cfg, local=1, local_patch=patch, local_far=far))
 
 
 def test_a_correction_grown_with_a_far_patch_and_neighbours_starts_where_it_was():

@@ -768,3 +768,5 @@ def test_a_local_correction_trains_on_a_model_held_fixed(tiny_data, tmp_path):
         assert r.exit_code == 2 and "--local N" in r.output and not bad.exists()
     r = _train(tiny_data, bad, 2, "--local", 1, "--local-patch", 0, "--local-far", 3)
     assert r.exit_code == 2 and "--local-patch 0" in r.output and not bad.exists()
+    r = _train(tiny_data, bad, 2, "--local", 1, "--local-far", 4)
+    assert r.exit_code == 2 and "odd" in r.output and not bad.exists()

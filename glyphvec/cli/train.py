@@ -84,7 +84,7 @@ def _given_on_command_line(given: dict, renames: dict) -> dict:
               "a pixel apart around each point, beside the maps (0: the maps alone).")
 @click.option("--local-far", default=0, show_default=True, type=click.IntRange(0, 9),
               help="Model, with --local-patch: also a second patch of that size, its points "
-              "N pixels apart, on the image averaged over N×N squares (0: none).")
+              "N pixels apart, on the image averaged over N×N squares (N odd; 0: none).")
 @click.option("--local-neighbours", is_flag=True, help="Model, with --local: each point "
               "also given its offsets to the points before and after it on its contour.")
 @click.option("--blocks", default=None, help="Residual blocks per stage, e.g. 1,2,2,1 "
@@ -154,6 +154,9 @@ def train(data, out, steps, batch, lr, loss, no_surface, alignment, templates, c
                                    f"correction: only with --local N")
     if local_far and not local_patch:
         raise click.UsageError("--local-far is a second image patch: not with --local-patch 0")
+    if local_far % 2 == 0 and local_far:
+        raise click.UsageError("--local-far must be odd (the averaging square is centred on "
+                               "each sample)")
     if local and passes != 1:
         raise click.UsageError("--local is a correction of a one-pass model: not with "
                                "--passes 2")

@@ -251,6 +251,9 @@ class GlyphNet(nn.Module):
                 raise GlyphvecError("a local correction is for one-pass models")
             if len(cfg.widths) < 2:
                 raise GlyphvecError("a local correction samples the first two stages' maps")
+            if cfg.local_far and (not cfg.local_patch or cfg.local_far % 2 == 0):
+                raise GlyphvecError("local_far is an odd spacing of a second image patch, "
+                                    "with local_patch")
             # what the point is (its slot: curve and start or control point) and what the
             # glyph is (the fully connected layer, reduced), beside the samples; the last
             # layer starts at zero, so an untrained correction moves nothing
@@ -443,7 +446,7 @@ class GlyphNet(nn.Module):
             patch = torch.stack(torch.meshgrid(o, o, indexing="xy"), -1).reshape(1, 1, k * k, 2)
             if far:
                 blurred = F.avg_pool2d(image.float(), far, stride=1, padding=far // 2,
-                                       count_include_pad=True)[..., :R, :R]
+                                       count_include_pad=True)
         if self.cfg.local_neighbours:
             before, after = neighbour_index(out["next"])
         slot = self.local_slot.weight[None].expand(B, -1, -1)  # (B, 2C, 32)
