@@ -152,7 +152,9 @@ def sheet(shown, out: Path, name: str, tile: int = 128) -> None:
 
 def main():
     ap = face_args(10)
-    ap.add_argument("--out", default="docs/repair.md")
+    ap.add_argument("--out", default=None,
+                    help="also write the table to this file (e.g. docs/repair.md); it is "
+                         "printed either way")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--sheet", default=None,
                     help="PNG: the first face's --sheet-letters, each corruption (rows), the "
@@ -245,7 +247,8 @@ def main():
                          + f" | {max(v[1:]) / v[0]:.2f} |")
     lines.append("| glyphvec repair: clean outlines | " + " | ".join(
         f"{100 * np.mean(clean[k]):.1f} %" for k in kinds) + " | |")
-    Path(args.out).write_text("\n".join(lines) + "\n")
+    if args.out:
+        Path(args.out).write_text("\n".join(lines) + "\n")
     if args.json:
         Path(args.json).write_text(json.dumps(rows, indent=0) + "\n")
     if args.sheet and shown:
