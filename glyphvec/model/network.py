@@ -66,7 +66,7 @@ class ModelConfig:
     local_patch: int = 0  # with local: also the input image sampled on a patch of this
     # many by this many points a pixel apart around the point (0: none)
     local_far: int = 0  # with local_patch: also a second patch of that size, its points this
-    # many pixels apart, on the image averaged over squares of that side (0: none)
+    # many pixels apart (odd), on the image averaged over squares of that side (0: none)
     local_neighbours: bool = False  # with local: each point also given its offsets to the
     # points before and after it along its contour (what a fold or a crossing is made of)
     classifier: bool = True  # a small separate CNN that recognises the letter from the image
