@@ -92,12 +92,16 @@ def vectorize_image(pred, path: Path, out: Path, letter: str | None, force: bool
     confidence = None
     if ch is None:  # neither --letter nor a one-letter file name: the classifier decides
         ch, confidence = recognised_letter(pred, s.ink, path)
-    from glyphvec.geometry.trace import blur_target, iso_outline
-    edge, level = blur_target(s.full)  # a blurred image: its edge, deconvolved
-    target = iso_outline(edge, s.transform, level)
-    polish = bool(target.contours) and polishes(refine_steps)
+    from glyphvec.geometry.fitting import straighten_folds
+    # the image's edge is what the curves are fitted to; --no-refine fits only a glyph
+    # whose curves fold, as for a font, and needs the edge (seconds for a blurred
+    # picture) only then
+    target = _image_edge(s) if polishes(refine_steps) or max_error else None
+    polish = polishes(refine_steps) and bool(target.contours)
     cs = pred.curves([s.ink], [ch], [s.transform], not polish)[0]
-    if target.contours:  # --no-refine too: a glyph that folds is fitted to it, as a font's
+    if target is None and (straighten_folds(cs) is not cs or problems(cs.outline())):
+        target = _image_edge(s)
+    if target is not None and target.contours:
         cs = refined([cs], [target], refine_steps, max_error)[0]
     outline = cs.outline("source")  # image pixels, y down
     notes = _structure_warnings(path, [(cs.character, problems(outline))])
@@ -110,6 +114,14 @@ def vectorize_image(pred, path: Path, out: Path, letter: str | None, force: bool
     if confidence is not None:
         r["note"] = f"{path}: recognised {ch!r} (confidence {confidence:.2f}); --letter overrides"
     return r
+
+
+def _image_edge(s):
+    """The contour of a loaded image's edge (``trace.blur_target``: a blurred image
+    deconvolved first), in its canvas frame."""
+    from glyphvec.geometry.trace import blur_target, iso_outline
+    edge, level = blur_target(s.full)
+    return iso_outline(edge, s.transform, level)
 
 
 def written_outline(cs):
