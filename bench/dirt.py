@@ -17,12 +17,13 @@ import numpy as np
 from PIL import Image
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from glyphvec.apps.predict import Predictor  # noqa: E402
 from glyphvec.apps.repair import repair_image  # noqa: E402
 from glyphvec.constants import RES  # noqa: E402
 from glyphvec.geometry.metrics import chamfer_px  # noqa: E402
-from glyphvec.geometry.outline import Outline  # noqa: E402
+from images import loops_of  # noqa: E402
 from glyphvec.inputs.canvas import sample_letters  # noqa: E402
 from glyphvec.inputs.fonts import FontSource  # noqa: E402
 
@@ -52,12 +53,7 @@ def main() -> None:
                     out = d / ("c" if kind == "clean" else "n")
                     repair_image(pred, p, out, s.char, force=True)
                     g = json.loads((out / f"{s.char}.json").read_text())["glyphs"][0]
-                    loops = []
-                    for lp in g["pixels"]:
-                        pts = np.array(lp).reshape(-1, 2, 2) / RES
-                        loops.append(np.stack([pts[:, 0], pts[:, 1],
-                                               np.roll(pts[:, 0], -1, 0)], 1))
-                    res[kind].append(chamfer_px(s.outline, Outline(loops)))
+                    res[kind].append(chamfer_px(s.outline, loops_of(g, RES)))
         for kind, v in res.items():
             v = np.array(v)
             worst = sorted(zip(v, [s.char for s in S]))[-3:]

@@ -462,12 +462,12 @@ class GlyphNet(nn.Module):
                 feats.append(F.grid_sample(image.float(), g + patch, mode="bilinear",
                                            padding_mode="zeros", align_corners=False)[:, 0])
             extra = []
-            if k and far:
+            if far:
                 extra.append(F.grid_sample(blurred, g + patch * far, mode="bilinear",
                                            padding_mode="zeros", align_corners=False)[:, 0])
-            if self.cfg.local_neighbours:  # in units of 8 pixels
-                scale = R / NEIGHBOUR_PX
-                extra += [(_take(pts, before) - pts) * scale, (_take(pts, after) - pts) * scale]
+            if self.cfg.local_neighbours:  # in units of NEIGHBOUR_PX pixels
+                extra += [(_take(pts, before) - pts) * (R / NEIGHBOUR_PX),
+                          (_take(pts, after) - pts) * (R / NEIGHBOUR_PX)]
             logit = logit + self.local_mlp(torch.cat(feats + [slot, glyph] + extra, -1))
         points = torch.sigmoid(logit).view(B, C, 2, 2)
         out["points"] = points
