@@ -117,8 +117,11 @@ def main() -> None:
     except ValueError as e:
         ap.error(str(e))
     steps = 0 if args.no_refine else args.refine_steps
-    pred = Predictor(args.model)
-    rows = run(pred, args.fonts, kinds, steps)
+    try:
+        pred = Predictor(args.model)
+        rows = run(pred, args.fonts, kinds, steps)
+    except GlyphvecError as e:  # a font or model that cannot be read: one line
+        sys.exit(f"bench/images.py: {e}")
     if args.json:
         print(json.dumps(rows))
         return
