@@ -337,6 +337,47 @@ def test_a_correction_grown_with_a_far_patch_and_neighbours_starts_where_it_was(
         assert before[0, 2 * int(nxt[0, c])] == 2 * c + 1
 
 
+def test_a_correction_grown_wider_or_with_the_curves_middles_starts_where_it_was():
+    """local_mid adds a patch of the image around the middle of each point's curve at the
+    end of the first layer, local_hidden widens both hidden layers: grown from a
+    correction without them, each returns the same points; the middle patch, once heard,
+    moves them, and the new units of a wider one get gradients."""
+    from dataclasses import replace
+    from glyphvec.geometry.curves import segments_from_points
+    from glyphvec.model.network import curve_middles, grow_from
+    cfg = ModelConfig(widths=(8, 16), blocks=(1, 1), condition="film", embed=16, hidden=32,
+                      local=2, local_hidden=16, local_patch=3)
+    src = _trained_like(cfg)
+    with torch.no_grad():
+        src.local_mlp[-1].weight.normal_(0, 0.05)
+    src.eval()
+    x, letters = torch.rand(3, 1, 128, 128), torch.tensor([0, 1, 14])
+    with torch.no_grad():
+        a = src(x, letters)
+    mid = curve_middles(a["points"], a["next"])
+    s = a["segments"]
+    assert torch.allclose(mid, 0.25 * s[:, :, 0] + 0.5 * s[:, :, 1] + 0.25 * s[:, :, 2])
+    assert torch.allclose(segments_from_points(a["points"], a["next"]), s)
+    m = GlyphNet(replace(cfg, local_mid=True))
+    assert grow_from(m, src) == ["local_mlp.0.weight: (16, 129) → (16, 138)"]  # 9 samples
+    m.eval()
+    with torch.no_grad():
+        assert torch.allclose(m(x, letters)["points"], a["points"], atol=1e-6)
+        m.local_mlp[0].weight[:, 129:].normal_(0, 0.5)
+        assert (m(x, letters)["points"] - a["points"]).abs().max() > 1e-4
+    w = GlyphNet(replace(cfg, local_hidden=24))
+    notes = grow_from(w, src)
+    assert "local_mlp.2.weight: (16, 16) → (24, 24)" in notes
+    w.eval()
+    with torch.no_grad():
+        assert torch.allclose(w(x, letters)["points"], a["points"], atol=1e-6)
+    w.freeze_first()
+    (w(x, letters)["points"] - 0.5).square().sum().backward()
+    assert w.local_mlp[-1].weight.grad[:, 16:].abs().sum() > 0
+    with pytest.raises(GlyphvecError, match="local_mid"):
+        GlyphNet(replace(cfg, local_patch=0, local_mid=True))
+
+
 def test_a_local_correction_round_trips_through_its_file(tmp_path):
     import numpy as np
     m = _trained_like(ModelConfig(widths=(8, 16), blocks=(1, 1), local=1, local_hidden=16))

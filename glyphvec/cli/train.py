@@ -87,6 +87,11 @@ def _given_on_command_line(given: dict, renames: dict) -> dict:
               "N pixels apart, on the image averaged over N×N squares (N odd; 0: none).")
 @click.option("--local-neighbours", is_flag=True, help="Model, with --local: each point "
               "also given its offsets to the points before and after it on its contour.")
+@click.option("--local-mid", is_flag=True, help="Model, with --local-patch: each point also "
+              "given the image on a patch around the middle of its curve.")
+@click.option("--local-hidden", default=128, show_default=True, type=click.IntRange(1),
+              help="Model, with --local: units of the correction's two hidden layers (grown "
+              "from a narrower one, it starts where that one was).")
 @click.option("--blocks", default=None, help="Residual blocks per stage, e.g. 1,2,2,1 "
               "(default: one each).")
 @click.option("--template-hold", default=1500, show_default=True,
@@ -131,7 +136,7 @@ def train(data, out, steps, batch, lr, loss, no_surface, alignment, templates, c
           template_decay, time_limit, resume, align_region, lr_schedule, lr_from, no_classifier,
           damage, damage_mix, precision, compile_, distill, distill_weight, condition, blocks,
           passes, recipe, init, template_alpha, hidden, second, freeze_first, local, local_patch,
-          local_far, local_neighbours):
+          local_far, local_neighbours, local_mid, local_hidden):
     """Train the predictor (also under torchrun --nproc_per_node=N)."""
     from glyphvec.model.checkpoint import resumed_settings
     from glyphvec.model.network import ModelConfig
@@ -148,12 +153,15 @@ def train(data, out, steps, batch, lr, loss, no_surface, alignment, templates, c
     if "local_patch" in given and not local:
         raise click.UsageError("--local-patch is part of the local correction: only with "
                                "--local N")
-    for name in ("local_far", "local_neighbours"):
+    for name in ("local_far", "local_neighbours", "local_mid", "local_hidden"):
         if name in given and not local:
             raise click.UsageError(f"--{name.replace('_', '-')} is part of the local "
                                    f"correction: only with --local N")
     if local_far and not local_patch:
         raise click.UsageError("--local-far is a second image patch: not with --local-patch 0")
+    if local_mid and not local_patch:
+        raise click.UsageError("--local-mid samples the image on a patch: not with "
+                               "--local-patch 0")
     if local_far % 2 == 0 and local_far:
         raise click.UsageError("--local-far must be odd (the averaging square is centred on "
                                "each sample)")
@@ -167,7 +175,8 @@ def train(data, out, steps, batch, lr, loss, no_surface, alignment, templates, c
                      hidden=hidden, local=local,
                      local_patch=local_patch if local else 0,
                      local_far=local_far if local else 0,
-                     local_neighbours=local_neighbours and bool(local))
+                     local_neighbours=local_neighbours and bool(local),
+                     local_mid=local_mid and bool(local), local_hidden=local_hidden)
     if recipe == "shipped":
         m = SHIPPED_RECIPE["model"]
         if "condition" not in given:

@@ -69,6 +69,8 @@ class ModelConfig:
     # many pixels apart (odd), on the image averaged over squares of that side (0: none)
     local_neighbours: bool = False  # with local: each point also given its offsets to the
     # points before and after it along its contour (what a fold or a crossing is made of)
+    local_mid: bool = False  # with local_patch: each point also given the image on a patch
+    # around the middle of its curve (B(1/2): where a control point's curve actually runs)
     classifier: bool = True  # a small separate CNN that recognises the letter from the image
     classifier_arch: str = "conv4"  # "conv4" (trained beside the predictor) or "res"
     placement: dict = field(default_factory=lambda: dict(PLACEMENT))
@@ -254,6 +256,8 @@ class GlyphNet(nn.Module):
             if cfg.local_far and (not cfg.local_patch or cfg.local_far % 2 == 0):
                 raise GlyphvecError("local_far is an odd spacing of a second image patch, "
                                     "with local_patch")
+            if cfg.local_mid and not cfg.local_patch:
+                raise GlyphvecError("local_mid samples the image on a patch: with local_patch")
             # what the point is (its slot: curve and start or control point) and what the
             # glyph is (the fully connected layer, reduced), beside the samples; the last
             # layer starts at zero, so an untrained correction moves nothing
@@ -262,7 +266,8 @@ class GlyphNet(nn.Module):
             self.local_mlp = nn.Sequential(
                 nn.Linear(cfg.widths[0] + cfg.widths[1] + cfg.local_patch ** 2 + 32 + 64
                           + (cfg.local_patch ** 2 if cfg.local_far else 0)
-                          + (4 if cfg.local_neighbours else 0), cfg.local_hidden),
+                          + (4 if cfg.local_neighbours else 0)
+                          + (cfg.local_patch ** 2 if cfg.local_mid else 0), cfg.local_hidden),
                 nn.ReLU(), nn.Linear(cfg.local_hidden, cfg.local_hidden), nn.ReLU(),
                 nn.Linear(cfg.local_hidden, 2))
             nn.init.zeros_(self.local_mlp[-1].weight)
@@ -434,8 +439,9 @@ class GlyphNet(nn.Module):
         network of the first two stages' maps sampled where the point lies (and, with
         ``local_patch``, the image on a patch around it; with ``local_far``, on a wider
         patch of the averaged image; with ``local_neighbours``, its offsets to the points
-        before and after it on its contour), its slot and the glyph's fully connected
-        layer.  The inputs added by the later options come last, so a model grown with
+        before and after it on its contour; with ``local_mid``, the image on a patch around
+        the middle of its curve: both points of curve c, its start and its control, see
+        where B_c(1/2) lies), its slot and the glyph's fully connected layer.  The inputs added by the later options come last, so a model grown with
         them (zero weights for the new inputs) starts where its source was."""
         B, C = out["points"].shape[:2]
         m0, m1 = m0.float(), m1.float()
@@ -468,6 +474,11 @@ class GlyphNet(nn.Module):
             if self.cfg.local_neighbours:  # in units of NEIGHBOUR_PX pixels
                 extra += [(_take(pts, before) - pts) * (R / NEIGHBOUR_PX),
                           (_take(pts, after) - pts) * (R / NEIGHBOUR_PX)]
+            if self.cfg.local_mid:
+                mid = curve_middles(pts.view(B, C, 2, 2), out["next"])  # (B, C, 2)
+                gm = (mid.repeat_interleave(2, 1) * 2 - 1)[:, :, None]
+                extra.append(F.grid_sample(image.float(), gm + patch, mode="bilinear",
+                                           padding_mode="zeros", align_corners=False)[:, 0])
             logit = logit + self.local_mlp(torch.cat(feats + [slot, glyph] + extra, -1))
         points = torch.sigmoid(logit).view(B, C, 2, 2)
         out["points"] = points
@@ -495,6 +506,14 @@ def neighbour_index(nxt):
     before = torch.stack([2 * prev + 1, 2 * c], -1).reshape(B, 2 * C)
     after = torch.stack([2 * c + 1, 2 * nxt], -1).reshape(B, 2 * C)
     return before, after
+
+
+def curve_middles(points, nxt):
+    """(B, C, 2, 2) start and control point of each curve, (B, C) next curve → (B, C, 2)
+    each quadratic's point at t = 1/2: a quarter of each end and half the control."""
+    start, ctrl = points[:, :, 0], points[:, :, 1]
+    end = _take(start, nxt)
+    return 0.25 * start + 0.5 * ctrl + 0.25 * end
 
 
 def _take(pts, idx):
