@@ -344,7 +344,7 @@ def test_a_correction_grown_wider_or_with_the_curves_middles_starts_where_it_was
     moves them, and the new units of a wider one get gradients."""
     from dataclasses import replace
     from glyphvec.geometry.curves import segments_from_points
-    from glyphvec.model.network import curve_middles, grow_from
+    from glyphvec.model.network import curve_points, grow_from
     cfg = ModelConfig(widths=(8, 16), blocks=(1, 1), condition="film", embed=16, hidden=32,
                       local=2, local_hidden=16, local_patch=3)
     src = _trained_like(cfg)
@@ -354,17 +354,25 @@ def test_a_correction_grown_wider_or_with_the_curves_middles_starts_where_it_was
     x, letters = torch.rand(3, 1, 128, 128), torch.tensor([0, 1, 14])
     with torch.no_grad():
         a = src(x, letters)
-    mid = curve_middles(a["points"], a["next"])
     s = a["segments"]
-    assert torch.allclose(mid, 0.25 * s[:, :, 0] + 0.5 * s[:, :, 1] + 0.25 * s[:, :, 2])
+    for t in (0.25, 0.5, 0.75):
+        q = curve_points(a["points"], a["next"], t)
+        assert torch.allclose(q, (1 - t) ** 2 * s[:, :, 0] + 2 * t * (1 - t) * s[:, :, 1]
+                              + t ** 2 * s[:, :, 2], atol=1e-7)
     assert torch.allclose(segments_from_points(a["points"], a["next"]), s)
-    m = GlyphNet(replace(cfg, local_mid=True))
+    m = GlyphNet(replace(cfg, local_mid=1))
     assert grow_from(m, src) == ["local_mlp.0.weight: (16, 129) → (16, 138)"]  # 9 samples
     m.eval()
     with torch.no_grad():
         assert torch.allclose(m(x, letters)["points"], a["points"], atol=1e-6)
         m.local_mlp[0].weight[:, 129:].normal_(0, 0.5)
-        assert (m(x, letters)["points"] - a["points"]).abs().max() > 1e-4
+        heard = m(x, letters)["points"]
+        assert (heard - a["points"]).abs().max() > 1e-4
+    q = GlyphNet(replace(cfg, local_mid=3))  # the quarter points come after the middle
+    assert grow_from(q, m) == ["local_mlp.0.weight: (16, 138) → (16, 156)"]
+    q.eval()
+    with torch.no_grad():
+        assert torch.allclose(q(x, letters)["points"], heard, atol=1e-6)
     w = GlyphNet(replace(cfg, local_hidden=24))
     notes = grow_from(w, src)
     assert "local_mlp.2.weight: (16, 16) → (24, 24)" in notes
@@ -374,8 +382,10 @@ def test_a_correction_grown_wider_or_with_the_curves_middles_starts_where_it_was
     w.freeze_first()
     (w(x, letters)["points"] - 0.5).square().sum().backward()
     assert w.local_mlp[-1].weight.grad[:, 16:].abs().sum() > 0
-    with pytest.raises(GlyphvecError, match="local_mid"):
-        GlyphNet(replace(cfg, local_patch=0, local_mid=True))
+    for bad in (dict(local_patch=0, local_mid=1), dict(local_mid=2)):
+        with pytest.raises(GlyphvecError, match="local_mid"):
+            GlyphNet(replace(cfg, **bad))
+    assert ModelConfig.from_json(replace(cfg, local_mid=True).to_json()).local_mid == 1
 
 
 def test_a_local_correction_round_trips_through_its_file(tmp_path):

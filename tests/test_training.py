@@ -763,7 +763,7 @@ def test_a_local_correction_trains_on_a_model_held_fixed(tiny_data, tmp_path):
     assert r.exit_code == 2 and "--local" in r.output and not bad.exists()
     r = _train(tiny_data, bad, 2, "--local-patch", 3)
     assert r.exit_code == 2 and "--local N" in r.output and not bad.exists()
-    for extra in (("--local-far", 3), ("--local-neighbours",), ("--local-mid",),
+    for extra in (("--local-far", 3), ("--local-neighbours",), ("--local-mid", 1),
                   ("--local-hidden", 64)):
         r = _train(tiny_data, bad, 2, *extra)
         assert r.exit_code == 2 and "--local N" in r.output and not bad.exists()
@@ -771,10 +771,10 @@ def test_a_local_correction_trains_on_a_model_held_fixed(tiny_data, tmp_path):
     assert r.exit_code == 2 and "--local-patch 0" in r.output and not bad.exists()
     r = _train(tiny_data, bad, 2, "--local", 1, "--local-far", 4)
     assert r.exit_code == 2 and "odd" in r.output and not bad.exists()
-    r = _train(tiny_data, bad, 2, "--local", 1, "--local-patch", 0, "--local-mid")
+    r = _train(tiny_data, bad, 2, "--local", 1, "--local-patch", 0, "--local-mid", 3)
     assert r.exit_code == 2 and "--local-patch 0" in r.output and not bad.exists()
     c = tmp_path / "c"  # the middles' patch and a wider correction, grown from the same file
-    r = _train(tiny_data, c, 2, *opts, "--local-mid", "--local-hidden", 48)
+    r = _train(tiny_data, c, 2, *opts, "--local-mid", 3, "--local-hidden", 48)
     assert r.exit_code == 0, r.output
     m = load_weights(c / "model.safetensors")
-    assert m.cfg.local_mid and m.cfg.local_hidden == 48 and m.local_mlp[2].weight.shape == (48, 48)
+    assert m.cfg.local_mid == 3 and m.cfg.local_hidden == 48 and m.local_mlp[2].weight.shape == (48, 48)

@@ -87,8 +87,9 @@ def _given_on_command_line(given: dict, renames: dict) -> dict:
               "N pixels apart, on the image averaged over N×N squares (N odd; 0: none).")
 @click.option("--local-neighbours", is_flag=True, help="Model, with --local: each point "
               "also given its offsets to the points before and after it on its contour.")
-@click.option("--local-mid", is_flag=True, help="Model, with --local-patch: each point also "
-              "given the image on a patch around the middle of its curve.")
+@click.option("--local-mid", default=0, show_default=True, type=click.Choice(["0", "1", "3"]),
+              help="Model, with --local-patch: each point also given the image on a patch "
+              "around the middle of its curve (1), and its quarter points (3).")
 @click.option("--local-hidden", default=128, show_default=True, type=click.IntRange(1),
               help="Model, with --local: units of the correction's two hidden layers (grown "
               "from a narrower one, it starts where that one was).")
@@ -159,7 +160,7 @@ def train(data, out, steps, batch, lr, loss, no_surface, alignment, templates, c
                                    f"correction: only with --local N")
     if local_far and not local_patch:
         raise click.UsageError("--local-far is a second image patch: not with --local-patch 0")
-    if local_mid and not local_patch:
+    if int(local_mid) and not local_patch:
         raise click.UsageError("--local-mid samples the image on a patch: not with "
                                "--local-patch 0")
     if local_far % 2 == 0 and local_far:
@@ -176,7 +177,7 @@ def train(data, out, steps, batch, lr, loss, no_surface, alignment, templates, c
                      local_patch=local_patch if local else 0,
                      local_far=local_far if local else 0,
                      local_neighbours=local_neighbours and bool(local),
-                     local_mid=local_mid and bool(local), local_hidden=local_hidden)
+                     local_mid=int(local_mid) if local else 0, local_hidden=local_hidden)
     if recipe == "shipped":
         m = SHIPPED_RECIPE["model"]
         if "condition" not in given:

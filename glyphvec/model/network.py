@@ -69,8 +69,9 @@ class ModelConfig:
     # many pixels apart (odd), on the image averaged over squares of that side (0: none)
     local_neighbours: bool = False  # with local: each point also given its offsets to the
     # points before and after it along its contour (what a fold or a crossing is made of)
-    local_mid: bool = False  # with local_patch: each point also given the image on a patch
-    # around the middle of its curve (B(1/2): where a control point's curve actually runs)
+    local_mid: int = 0  # with local_patch: each point also given the image on a patch around
+    # points of its curve (where a control point's curve actually runs): 1 its middle,
+    # B(1/2); 3 also its quarter points, B(1/4) and B(3/4); 0 none
     classifier: bool = True  # a small separate CNN that recognises the letter from the image
     classifier_arch: str = "conv4"  # "conv4" (trained beside the predictor) or "res"
     placement: dict = field(default_factory=lambda: dict(PLACEMENT))
@@ -84,6 +85,7 @@ class ModelConfig:
     def from_json(cls, s: str) -> "ModelConfig":
         d = json.loads(s)
         d["widths"], d["blocks"] = tuple(d["widths"]), tuple(d["blocks"])
+        d["local_mid"] = int(d.get("local_mid", 0))  # a flag before the quarter points
         d.setdefault("classifier", False)  # model files from before the classifier
         d.setdefault("classifier_arch", "conv4")  # ... and from before its second design
         d.setdefault("keypoints", 64)  # ... and from before levers b, c
@@ -256,6 +258,9 @@ class GlyphNet(nn.Module):
             if cfg.local_far and (not cfg.local_patch or cfg.local_far % 2 == 0):
                 raise GlyphvecError("local_far is an odd spacing of a second image patch, "
                                     "with local_patch")
+            if cfg.local_mid not in ALONG:
+                raise GlyphvecError(f"local_mid is a number of points along each curve: "
+                                    f"one of {', '.join(map(str, ALONG))}")
             if cfg.local_mid and not cfg.local_patch:
                 raise GlyphvecError("local_mid samples the image on a patch: with local_patch")
             # what the point is (its slot: curve and start or control point) and what the
@@ -267,7 +272,7 @@ class GlyphNet(nn.Module):
                 nn.Linear(cfg.widths[0] + cfg.widths[1] + cfg.local_patch ** 2 + 32 + 64
                           + (cfg.local_patch ** 2 if cfg.local_far else 0)
                           + (4 if cfg.local_neighbours else 0)
-                          + (cfg.local_patch ** 2 if cfg.local_mid else 0), cfg.local_hidden),
+                          + cfg.local_patch ** 2 * cfg.local_mid, cfg.local_hidden),
                 nn.ReLU(), nn.Linear(cfg.local_hidden, cfg.local_hidden), nn.ReLU(),
                 nn.Linear(cfg.local_hidden, 2))
             nn.init.zeros_(self.local_mlp[-1].weight)
@@ -440,8 +445,9 @@ class GlyphNet(nn.Module):
         ``local_patch``, the image on a patch around it; with ``local_far``, on a wider
         patch of the averaged image; with ``local_neighbours``, its offsets to the points
         before and after it on its contour; with ``local_mid``, the image on a patch around
-        the middle of its curve: both points of curve c, its start and its control, see
-        where B_c(1/2) lies), its slot and the glyph's fully connected layer.  The inputs added by the later options come last, so a model grown with
+        the middle of its curve, and the quarter points with 3: both points of curve c, its
+        start and its control, see where B_c(1/2) lies), its slot and the glyph's fully
+        connected layer.  The inputs added by the later options come last, so a model grown with
         them (zero weights for the new inputs) starts where its source was."""
         B, C = out["points"].shape[:2]
         m0, m1 = m0.float(), m1.float()
@@ -474,8 +480,8 @@ class GlyphNet(nn.Module):
             if self.cfg.local_neighbours:  # in units of NEIGHBOUR_PX pixels
                 extra += [(_take(pts, before) - pts) * (R / NEIGHBOUR_PX),
                           (_take(pts, after) - pts) * (R / NEIGHBOUR_PX)]
-            if self.cfg.local_mid:
-                mid = curve_middles(pts.view(B, C, 2, 2), out["next"])  # (B, C, 2)
+            for t in ALONG[self.cfg.local_mid]:
+                mid = curve_points(pts.view(B, C, 2, 2), out["next"], t)  # (B, C, 2)
                 gm = (mid.repeat_interleave(2, 1) * 2 - 1)[:, :, None]
                 extra.append(F.grid_sample(image.float(), gm + patch, mode="bilinear",
                                            padding_mode="zeros", align_corners=False)[:, 0])
@@ -508,12 +514,17 @@ def neighbour_index(nxt):
     return before, after
 
 
-def curve_middles(points, nxt):
+#: local_mid → the points along each curve whose patches a point sees, the middle first (so
+#: a correction grown from the middle alone to the quarter points starts where it was)
+ALONG = {0: (), 1: (0.5,), 3: (0.5, 0.25, 0.75)}
+
+
+def curve_points(points, nxt, t: float):
     """(B, C, 2, 2) start and control point of each curve, (B, C) next curve → (B, C, 2)
-    each quadratic's point at t = 1/2: a quarter of each end and half the control."""
+    each quadratic's point at ``t`` (at 1/2: a quarter of each end and half the control)."""
     start, ctrl = points[:, :, 0], points[:, :, 1]
     end = _take(start, nxt)
-    return 0.25 * start + 0.5 * ctrl + 0.25 * end
+    return (1 - t) ** 2 * start + 2 * (1 - t) * t * ctrl + t ** 2 * end
 
 
 def _take(pts, idx):
