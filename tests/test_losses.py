@@ -90,3 +90,34 @@ def test_band_alignment_counts_only_near_the_true_outline():
         assert "everywhere" in str(e)
     else:
         raise AssertionError("unknown region accepted")
+
+
+def test_order_loss_is_a_swap_of_neighbours_not_a_shift():
+    """Zero when the correction keeps the points beneath, or moves them all alike; grows
+    with how far a point is moved back past the next along its contour; absent curves and
+    points beneath within a pixel of each other count for nothing."""
+    beneath = torch.tensor([[[[0.2, 0.5], [0.4, 0.5]], [[0.6, 0.5], [0.4, 0.7]],
+                             [[0.9, 0.9], [0.9, 0.9]]]])  # 2 curves of a loop, 1 absent
+    nxt = torch.tensor([[1, 0, 2]])
+    mask = torch.tensor([[True, True, False]])
+    assert losses.order_loss(beneath, beneath, nxt, mask, 128).item() == 0
+    assert losses.order_loss(beneath + 0.05, beneath, nxt, mask, 128).item() < 1e-9
+    swapped = beneath.clone()
+    swapped[0, 0, 1, 0] = 0.64  # curve 0's control point 3 px beyond curve 1's start (0.6)
+    o = losses.order_loss(swapped, beneath, nxt, mask, 128)
+    assert math.isclose(o.item(), (0.04 * 128) ** 2 / 4, rel_tol=1e-4)  # one of 4 points
+    far = swapped.clone()
+    far[0, 0, 1, 0] = 0.7
+    assert losses.order_loss(far, beneath, nxt, mask, 128) > o
+    junk = swapped.clone()
+    junk[0, 2] = 0.1  # the absent curve
+    assert torch.equal(losses.order_loss(junk, beneath, nxt, mask, 128), o)
+    near = beneath.clone()
+    near[0, 1, 0, 0] = 0.4 + 0.2 / 128  # curve 1's start 0.2 px after curve 0's control
+    moved = near.clone()
+    moved[0, 1, 0, 0] = 0.4 - 0.8 / 128  # ... now 0.8 px before it: 0.2 of the weight
+    assert math.isclose(losses.order_loss(moved, near, nxt, mask, 128).item(),
+                        (0.8 * 0.2) ** 2 / 4, rel_tol=1e-3)
+    p = swapped.clone().requires_grad_(True)
+    losses.order_loss(p, beneath, nxt, mask, 128).backward()
+    assert p.grad[0, 0, 1, 0] > 0 and p.grad[0, 1, 0, 0] < 0  # pushed back apart

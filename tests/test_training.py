@@ -1,5 +1,6 @@
 """Training: exact resume (Ctrl-C, kill -9), DDP on 2 CPU processes, ablation and schedule
 switches, damage, bad data."""
+import csv
 import json
 import os
 import subprocess
@@ -774,7 +775,27 @@ def test_a_local_correction_trains_on_a_model_held_fixed(tiny_data, tmp_path):
     r = _train(tiny_data, bad, 2, "--local", 1, "--local-patch", 0, "--local-mid", 3)
     assert r.exit_code == 2 and "--local-patch 0" in r.output and not bad.exists()
     c = tmp_path / "c"  # the middles' patch and a wider correction, grown from the same file
-    r = _train(tiny_data, c, 2, *opts, "--local-mid", 3, "--local-hidden", 48)
+    r = _train(tiny_data, c, 2, *opts, "--local-mid", 3, "--local-hidden", 48,
+               "--order-weight", 0.1)
     assert r.exit_code == 0, r.output
     m = load_weights(c / "model.safetensors")
     assert m.cfg.local_mid == 3 and m.cfg.local_hidden == 48 and m.local_mlp[2].weight.shape == (48, 48)
+    assert json.loads((c / "config.json").read_text())["order_weight"] == 0.1
+    rows = list(csv.DictReader(open(c / "log.csv")))
+    assert all(float(r["order"]) >= 0 for r in rows if r["loss"])  # logged, a loss term
+    r = _train(tiny_data, bad, 2, "--order-weight", 0.1)
+    assert r.exit_code == 2 and "--local N" in r.output and not bad.exists()
+
+
+def test_a_log_begun_with_fewer_columns_keeps_them(tmp_path):
+    """A run resumed from a log of an older version appends rows under the log's own
+    header, not under columns it does not have."""
+    from glyphvec.model.runlog import append_log
+    (tmp_path / "log.csv").write_text("step,time_s,loss\n10,1.0,0.5\n")
+    append_log(tmp_path, {"step": 20, "time_s": 2.0, "loss": 0.25, "order": 0.1})
+    rows = list(csv.DictReader(open(tmp_path / "log.csv")))
+    assert rows[-1] == {"step": "20", "time_s": "2.0", "loss": "0.25"}
+    new = tmp_path / "new"
+    new.mkdir()
+    append_log(new, {"step": 10, "loss": 0.5, "order": 0.1})
+    assert list(csv.DictReader(open(new / "log.csv")))[0]["order"] == "0.1"

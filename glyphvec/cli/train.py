@@ -93,6 +93,9 @@ def _given_on_command_line(given: dict, renames: dict) -> dict:
 @click.option("--local-hidden", default=128, show_default=True, type=click.IntRange(1),
               help="Model, with --local: units of the correction's two hidden layers (grown "
               "from a narrower one, it starts where that one was).")
+@click.option("--order-weight", default=0.0, show_default=True, type=click.FloatRange(0),
+              help="With --local: weight of a loss on points the correction moves back past "
+              "their neighbours along the contour (px²; a swap is a small fold).")
 @click.option("--blocks", default=None, help="Residual blocks per stage, e.g. 1,2,2,1 "
               "(default: one each).")
 @click.option("--template-hold", default=1500, show_default=True,
@@ -137,7 +140,7 @@ def train(data, out, steps, batch, lr, loss, no_surface, alignment, templates, c
           template_decay, time_limit, resume, align_region, lr_schedule, lr_from, no_classifier,
           damage, damage_mix, precision, compile_, distill, distill_weight, condition, blocks,
           passes, recipe, init, template_alpha, hidden, second, freeze_first, local, local_patch,
-          local_far, local_neighbours, local_mid, local_hidden):
+          local_far, local_neighbours, local_mid, local_hidden, order_weight):
     """Train the predictor (also under torchrun --nproc_per_node=N)."""
     from glyphvec.model.checkpoint import resumed_settings
     from glyphvec.model.network import ModelConfig
@@ -154,7 +157,7 @@ def train(data, out, steps, batch, lr, loss, no_surface, alignment, templates, c
     if "local_patch" in given and not local:
         raise click.UsageError("--local-patch is part of the local correction: only with "
                                "--local N")
-    for name in ("local_far", "local_neighbours", "local_mid", "local_hidden"):
+    for name in ("local_far", "local_neighbours", "local_mid", "local_hidden", "order_weight"):
         if name in given and not local:
             raise click.UsageError(f"--{name.replace('_', '-')} is part of the local "
                                    f"correction: only with --local N")
@@ -204,7 +207,8 @@ def train(data, out, steps, batch, lr, loss, no_surface, alignment, templates, c
                   lr_schedule=lr_schedule, lr_from=lr_from, damage=damage, damage_mix=damage_mix,
                   compile=compile_, distill=distill,
                   distill_weight=distill_weight, template_alpha=template_alpha,
-                  init=str(init) if init else "", freeze_first=freeze_first)
+                  init=str(init) if init else "", freeze_first=freeze_first,
+                  order_weight=order_weight)
     if precision:
         fields["precision"] = precision
     if recipe == "shipped":

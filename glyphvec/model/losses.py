@@ -105,6 +105,26 @@ def template_loss(points, template_points, mask):
     return (sq * m).sum(1) / m.sum(1).clamp(min=1)
 
 
+def order_loss(points, beneath, nxt, mask, res: int):
+    """How far a correction moves points back past their neighbours (px², a mean over the
+    valid points): for each point and the next along its contour, the backward part of
+    their offset along the direction the points beneath it (``beneath``, held fixed) had
+    (its length, up to a pixel).
+    Two points that swap places make a small loop of the contour, a fold a filled render
+    does not show; the distance losses barely see it."""
+    from glyphvec.model.network import neighbour_index, _take
+    B, C = nxt.shape
+    q = points.reshape(B, 2 * C, 2)
+    p = beneath.detach().reshape(B, 2 * C, 2)
+    _, after = neighbour_index(nxt)
+    dp = _take(p, after) - p
+    u = dp / dp.norm(dim=-1, keepdim=True).clamp_min(1.0 / res)  # two points within a
+    # pixel of each other beneath have no direction to keep: their weight falls with it
+    back = torch.relu(-((_take(q, after) - q) * u).sum(-1)) * res
+    valid = mask.repeat_interleave(2, 1).to(back.dtype)
+    return (back.square() * valid).sum() / valid.sum().clamp(min=1)
+
+
 def sample_curves(segments, n_per_curve: int = 64):
     """Points at uniform parameter steps on each curve, (B, C*n, 2): the Chamfer baseline's
     sampling (uniform in t, not in arc length, as the paper criticises)."""

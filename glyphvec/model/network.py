@@ -487,6 +487,7 @@ class GlyphNet(nn.Module):
                                            padding_mode="zeros", align_corners=False)[:, 0])
             logit = logit + self.local_mlp(torch.cat(feats + [slot, glyph] + extra, -1))
         points = torch.sigmoid(logit).view(B, C, 2, 2)
+        out["beneath"] = out["points"].detach()  # for training's order loss
         out["points"] = points
         out["segments"] = segments_from_points(points, out["next"])
         return out

@@ -11,14 +11,19 @@ from glyphvec.files import atomic_path, atomic_write_text
 
 LOG_FIELDS = ["step", "time_s", "loss", "surface", "alignment", "chamfer", "template",
               "template_w", "classify", "accuracy", "val_loss", "val_surface", "val_alignment",
-              "val_chamfer", "val_chamfer_px", "val_accuracy", "distill"]
+              "val_chamfer", "val_chamfer_px", "val_accuracy", "distill", "order"]
 
 
 def append_log(run: Path, row: dict):
+    """One row; a log begun with fewer columns (an older run, resumed) keeps its own."""
     path = run / "log.csv"
     new = not path.exists()
+    fields = LOG_FIELDS
+    if not new:
+        with open(path, newline="") as f:
+            fields = next(csv.reader(f), None) or LOG_FIELDS
     with open(path, "a", newline="") as f:
-        w = csv.DictWriter(f, LOG_FIELDS, extrasaction="ignore")
+        w = csv.DictWriter(f, fields, extrasaction="ignore")
         if new:
             w.writeheader()
         w.writerow(row)

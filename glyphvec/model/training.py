@@ -68,6 +68,8 @@ class TrainConfig:
     precision: str = "auto"
     distill: str = ""  # a self-distillation set of the dataset (glyphvec dataset distill)
     distill_weight: float = 1.0  # weight of the point loss to its targets (canvas units²)
+    order_weight: float = 0.0  # with a local correction: weight of the loss on points it
+    # moves back past their neighbours (losses.order_loss, px²); 0: none
     compile: bool = False  # torch.compile the network (a one-off compile of ~40 s here)
     init: str = ""  # a new run starts from this model file's weights (network.grow_from)
     init_sha256: str = ""  # ... recorded by the run: which file it was
@@ -245,6 +247,10 @@ def compute_loss(out: dict, batch: dict, cfg: TrainConfig, step: int, grid: torc
         p = (d2 * m).sum() / m.sum().clamp(min=1)
         terms["distill"] = p.item()
         total = total + cfg.distill_weight * p
+    if cfg.order_weight and "beneath" in out:
+        o = losses.order_loss(out["points"], out["beneath"], out["next"], out["mask"], res)
+        terms["order"] = o.item()
+        total = total + cfg.order_weight * o
     w = losses.template_weight(step, cfg.template_alpha, cfg.template_hold, cfg.template_decay)
     t = losses.template_loss(out["points"], out["template"], out["mask"]).mean()
     terms["template"] = t.item()
