@@ -289,7 +289,8 @@ def test_a_local_correction_grown_from_a_model_starts_as_it_and_learns_alone():
         beneath = m(x, letters, local=False)
     assert torch.allclose(beneath["points"], a["points"], atol=1e-5)
     assert torch.allclose(beneath["segments"], a["segments"], atol=1e-5)
-    assert set(beneath) == set(b)
+    assert set(beneath) | {"beneath"} == set(b)  # the corrected output also carries them
+    assert torch.allclose(b["beneath"], a["points"], atol=1e-5)
     # the correction depends on where the point lies in the maps: another image moves
     # the same slot differently
     with torch.no_grad():

@@ -441,8 +441,8 @@ def test_distill_targets_and_training_with_them(tiny_data, tiny_model, tmp_path)
     out = tmp_path / "run"
     r = _train(data, out, 2, "--distill", "t1", "--distill-weight", "10")
     assert r.exit_code == 0, r.output
-    rows = (out / "log.csv").read_text().splitlines()
-    assert rows[0].endswith(",distill") and rows[1].split(",")[-1] not in ("", "0.0")
+    rows = list(csv.DictReader(open(out / "log.csv")))
+    assert rows[0]["distill"] not in ("", "0.0")
     assert _train(data, tmp_path / "bad", 2, "--distill", "nope").exit_code == 1
 
 
