@@ -779,7 +779,8 @@ def test_a_local_correction_trains_on_a_model_held_fixed(tiny_data, tmp_path):
                "--order-weight", 0.1)
     assert r.exit_code == 0, r.output
     m = load_weights(c / "model.safetensors")
-    assert m.cfg.local_mid == 3 and m.cfg.local_hidden == 48 and m.local_mlp[2].weight.shape == (48, 48)
+    assert m.cfg.local_mid == 3 and m.cfg.local_hidden == 48
+    assert m.local_mlp[2].weight.shape == (48, 48)
     assert json.loads((c / "config.json").read_text())["order_weight"] == 0.1
     rows = list(csv.DictReader(open(c / "log.csv")))
     assert all(float(r["order"]) >= 0 for r in rows if r["loss"])  # logged, a loss term

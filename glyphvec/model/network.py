@@ -447,8 +447,9 @@ class GlyphNet(nn.Module):
         before and after it on its contour; with ``local_mid``, the image on a patch around
         the middle of its curve, and the quarter points with 3: both points of curve c, its
         start and its control, see where B_c(1/2) lies), its slot and the glyph's fully
-        connected layer.  The inputs added by the later options come last, so a model grown with
-        them (zero weights for the new inputs) starts where its source was."""
+        connected layer.  The inputs added by the later options come last, so a model
+        grown with them (zero weights for the new inputs) starts where its source was.
+        ``out["beneath"]`` keeps the points it started from."""
         B, C = out["points"].shape[:2]
         m0, m1 = m0.float(), m1.float()
         k, far = self.cfg.local_patch, self.cfg.local_far
