@@ -4,6 +4,7 @@ units rounded to integers), the share of the source's corners (turn > 30°) with
 an on-curve point, Chamfer px and IoU (the metric), and the time per font.
 
     python bench/clean.py FONT... [--max-error 0.25] [--markdown OUT.md] [--model M]
+                          [--outputs network,--no-refine,refined,adaptive]
 
 Held-out faces: fonts kept outside the training corpus, e.g. Debian's fonts-lato,
 fonts-open-sans, fonts-roboto-unhinted, ... (`apt-get download` + `dpkg-deb -x`; the list
@@ -52,6 +53,8 @@ def main() -> None:
     ap.add_argument("--max-error", type=float, default=0.25)
     ap.add_argument("--markdown", type=Path)
     ap.add_argument("--model", default=None, help="weights file (default: the shipped model)")
+    ap.add_argument("--outputs", default="network,--no-refine,refined,adaptive",
+                    help="which rows, comma-separated (network alone is the fastest)")
     args = ap.parse_args()
     pred = Predictor(args.model, "cpu")
     # "network": the model's curves, folds straightened (what `glyphvec eval --no-refine`
@@ -60,6 +63,10 @@ def main() -> None:
     # correction, as vectorize's does
     modes = {"network": (0, None, True), "--no-refine": (0, None, False),
              "refined": (None, None, False), "adaptive": (None, args.max_error, False)}
+    wanted = args.outputs.split(",")
+    if not wanted or any(w not in modes for w in wanted):
+        ap.error(f"--outputs: a comma-separated list of {', '.join(modes)}")
+    modes = {m: modes[m] for m in wanted}
     acc = {m: {"clean": 0, "n": 0, "hit": 0, "corners": 0, "ch": [], "iou": [], "t": []}
            for m in modes}
     for f in args.fonts:
@@ -80,7 +87,8 @@ def main() -> None:
                 a["ch"].append(chamfer_px(s.outline, cs.outline()))
                 a["iou"].append(iou(s.outline, as_written(cs.outline())))
         print(f"{f.name}: done", file=sys.stderr)
-    lines = [f"{len(args.fonts)} faces, {acc['network']['n']} glyphs; adaptive: --max-error "
+    first = next(iter(acc.values()))
+    lines = [f"{len(args.fonts)} faces, {first['n']} glyphs; adaptive: --max-error "
              f"{args.max_error}", "",
              "| output | clean glyphs | corners on a point (≤ 0.5 px) | Chamfer px | IoU | "
              "s per font |", "| --- | --- | --- | --- | --- | --- |"]
