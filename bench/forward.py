@@ -1,0 +1,57 @@
+"""The network's forward pass of model files, alternated (docs/benchmarks.md):
+
+    python bench/forward.py MODEL... --font FONT [--rounds 6] [--passes 5] [--threads 1]
+
+The font's A–Z rasters are one batch; each round runs every model ``--passes`` times in
+turn, after one warm-up pass each; prints each model's ms per glyph, the median of the
+rounds and their range.  The letter classifier is not run (``classify=False``).
+"""
+from __future__ import annotations
+
+import argparse
+import statistics
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("models", nargs="+", type=Path)
+    ap.add_argument("--font", type=Path, required=True)
+    ap.add_argument("--rounds", type=int, default=6)
+    ap.add_argument("--passes", type=int, default=5)
+    ap.add_argument("--threads", type=int, default=1)
+    args = ap.parse_args()
+    import torch
+    from glyphvec.inputs.canvas import sample_letters
+    from glyphvec.inputs.fonts import FontSource
+    from glyphvec.model.network import load_weights
+    torch.set_num_threads(args.threads)
+    models = [load_weights(m).eval() for m in args.models]
+    alphabet = models[0].cfg.alphabet
+    samples, _ = sample_letters(FontSource(args.font), alphabet)
+    x = torch.from_numpy(np.stack([s.raster for s in samples]).astype(np.float32) / 255)[:, None]
+    letters = torch.tensor([alphabet.index(s.char) for s in samples])
+    ms = [[] for _ in models]
+    with torch.inference_mode():
+        for m in models:
+            m(x, letters, classify=False)
+        for _ in range(args.rounds):
+            for k, m in enumerate(models):
+                t0 = time.perf_counter()
+                for _ in range(args.passes):
+                    m(x, letters, classify=False)
+                ms[k].append((time.perf_counter() - t0) / args.passes / len(samples) * 1e3)
+    for path, r in zip(args.models, ms):
+        print(f"{path}: median {statistics.median(r):.2f} ms per glyph "
+              f"({min(r):.2f}–{max(r):.2f}), {len(samples)} glyphs a batch, "
+              f"{args.threads} thread(s)")
+
+
+if __name__ == "__main__":
+    main()
