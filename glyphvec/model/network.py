@@ -524,9 +524,8 @@ ALONG = {0: (), 1: (0.5,), 3: (0.5, 0.25, 0.75)}
 def curve_points(points, nxt, t: float):
     """(B, C, 2, 2) start and control point of each curve, (B, C) next curve → (B, C, 2)
     each quadratic's point at ``t`` (at 1/2: a quarter of each end and half the control)."""
-    start, ctrl = points[:, :, 0], points[:, :, 1]
-    end = _take(start, nxt)
-    return (1 - t) ** 2 * start + 2 * (1 - t) * t * ctrl + t ** 2 * end
+    seg = segments_from_points(points, nxt)
+    return (1 - t) ** 2 * seg[:, :, 0] + 2 * (1 - t) * t * seg[:, :, 1] + t ** 2 * seg[:, :, 2]
 
 
 def _take(pts, idx):
