@@ -25,6 +25,7 @@ from glyphvec.apps.predict import Predictor  # noqa: E402
 from glyphvec.apps.refine import polishes, refined  # noqa: E402
 from glyphvec.apps.vectorize import written_outline  # noqa: E402
 from glyphvec.constants import RES  # noqa: E402
+from glyphvec.errors import GlyphvecError  # noqa: E402
 from glyphvec.geometry.fitting import sample_contour  # noqa: E402
 from glyphvec.apps.evaluate import as_written  # noqa: E402
 from glyphvec.geometry.metrics import chamfer_px, iou  # noqa: E402
@@ -48,6 +49,13 @@ def corners_hit(truth, cs, tol_px: float = 0.5) -> tuple[int, int]:
 
 
 def main() -> None:
+    try:
+        run()
+    except GlyphvecError as e:  # a model or font that cannot be read: one line
+        sys.exit(f"bench/clean.py: {e}")
+
+
+def run() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("fonts", nargs="+", type=Path)
     ap.add_argument("--max-error", type=float, default=0.25)
@@ -64,7 +72,7 @@ def main() -> None:
     modes = {"network": (0, None, True), "--no-refine": (0, None, False),
              "refined": (None, None, False), "adaptive": (None, args.max_error, False)}
     wanted = args.outputs.split(",")
-    if not wanted or any(w not in modes for w in wanted):
+    if any(w not in modes for w in wanted):
         ap.error(f"--outputs: a comma-separated list of {', '.join(modes)}")
     modes = {m: modes[m] for m in wanted}
     acc = {m: {"clean": 0, "n": 0, "hit": 0, "corners": 0, "ch": [], "iou": [], "t": []}

@@ -28,13 +28,17 @@ def main() -> None:
     ap.add_argument("--threads", type=int, default=1)
     args = ap.parse_args()
     import torch
+    from glyphvec.errors import GlyphvecError
     from glyphvec.inputs.canvas import sample_letters
     from glyphvec.inputs.fonts import FontSource
     from glyphvec.model.network import load_weights
     torch.set_num_threads(args.threads)
-    models = [load_weights(m).eval() for m in args.models]
-    alphabet = models[0].cfg.alphabet
-    samples, _ = sample_letters(FontSource(args.font), alphabet)
+    try:
+        models = [load_weights(m).eval() for m in args.models]
+        alphabet = models[0].cfg.alphabet
+        samples, _ = sample_letters(FontSource(args.font), alphabet)
+    except GlyphvecError as e:  # a model or font that cannot be read: one line
+        sys.exit(f"bench/forward.py: {e}")
     x = torch.from_numpy(np.stack([s.raster for s in samples]).astype(np.float32) / 255)[:, None]
     letters = torch.tensor([alphabet.index(s.char) for s in samples])
     ms = [[] for _ in models]
