@@ -338,6 +338,17 @@ def test_a_correction_grown_with_a_far_patch_and_neighbours_starts_where_it_was(
         assert before[0, 2 * int(nxt[0, c])] == 2 * c + 1
 
 
+def test_the_curve_beside_a_start_point_is_the_one_it_ends_and_a_control_the_next():
+    from glyphvec.model.network import beside_index
+    nxt = torch.tensor([[1, 2, 0, 4, 3], [2, 0, 1, 3, 4]])  # loops 0→1→2, 3→4; 2→1→0, 3, 4
+    other = beside_index(nxt)
+    for b in range(2):
+        for c in range(5):
+            assert int(nxt[b, other[b, 2 * c]]) == c  # the curve before c ends at c's start
+            assert int(other[b, 2 * c + 1]) == int(nxt[b, c])
+    assert other[1, 6].item() == 3 and other[1, 7].item() == 3  # a one-curve loop: itself
+
+
 def test_a_correction_grown_wider_or_with_the_curves_middles_starts_where_it_was():
     """local_mid adds a patch of the image around the middle of each point's curve at the
     end of the first layer, local_hidden widens both hidden layers: grown from a
@@ -374,6 +385,13 @@ def test_a_correction_grown_wider_or_with_the_curves_middles_starts_where_it_was
     q.eval()
     with torch.no_grad():
         assert torch.allclose(q(x, letters)["points"], heard, atol=1e-6)
+    o = GlyphNet(replace(cfg, local_mid=3, local_mid_other=True))  # the curve beside, last
+    assert grow_from(o, q) == ["local_mlp.0.weight: (16, 156) → (16, 183)"]
+    o.eval()
+    with torch.no_grad():
+        assert torch.allclose(o(x, letters)["points"], heard, atol=1e-6)
+        o.local_mlp[0].weight[:, 156:].normal_(0, 0.5)
+        assert (o(x, letters)["points"] - heard).abs().max() > 1e-4
     w = GlyphNet(replace(cfg, local_hidden=24))
     notes = grow_from(w, src)
     assert "local_mlp.2.weight: (16, 16) → (24, 24)" in notes
@@ -383,7 +401,8 @@ def test_a_correction_grown_wider_or_with_the_curves_middles_starts_where_it_was
     w.freeze_first()
     (w(x, letters)["points"] - 0.5).square().sum().backward()
     assert w.local_mlp[-1].weight.grad[:, 16:].abs().sum() > 0
-    for bad in (dict(local_patch=0, local_mid=1), dict(local_mid=2)):
+    for bad in (dict(local_patch=0, local_mid=1), dict(local_mid=2),
+                dict(local_mid_other=True)):
         with pytest.raises(GlyphvecError, match="local_mid"):
             GlyphNet(replace(cfg, **bad))
     assert ModelConfig.from_json(replace(cfg, local_mid=True).to_json()).local_mid == 1

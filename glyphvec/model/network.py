@@ -72,6 +72,9 @@ class ModelConfig:
     local_mid: int = 0  # with local_patch: each point also given the image on a patch around
     # points of its curve (where a control point's curve actually runs): 1 its middle,
     # B(1/2); 3 also its quarter points, B(1/4) and B(3/4); 0 none
+    local_mid_other: bool = False  # with local_mid: each point also given those patches on
+    # the other curve beside it along its contour (a start point is also the end of the
+    # curve before; a control point is given the curve after its own)
     classifier: bool = True  # a small separate CNN that recognises the letter from the image
     classifier_arch: str = "conv4"  # "conv4" (trained beside the predictor) or "res"
     placement: dict = field(default_factory=lambda: dict(PLACEMENT))
@@ -263,6 +266,9 @@ class GlyphNet(nn.Module):
                                     f"one of {', '.join(map(str, ALONG))}")
             if cfg.local_mid and not cfg.local_patch:
                 raise GlyphvecError("local_mid samples the image on a patch: with local_patch")
+            if cfg.local_mid_other and not cfg.local_mid:
+                raise GlyphvecError("local_mid_other samples the local_mid points of the "
+                                    "curve beside: with local_mid")
             # what the point is (its slot: curve and start or control point) and what the
             # glyph is (the fully connected layer, reduced), beside the samples; the last
             # layer starts at zero, so an untrained correction moves nothing
@@ -272,7 +278,8 @@ class GlyphNet(nn.Module):
                 nn.Linear(cfg.widths[0] + cfg.widths[1] + cfg.local_patch ** 2 + 32 + 64
                           + (cfg.local_patch ** 2 if cfg.local_far else 0)
                           + (4 if cfg.local_neighbours else 0)
-                          + cfg.local_patch ** 2 * cfg.local_mid, cfg.local_hidden),
+                          + cfg.local_patch ** 2 * cfg.local_mid
+                          * (2 if cfg.local_mid_other else 1), cfg.local_hidden),
                 nn.ReLU(), nn.Linear(cfg.local_hidden, cfg.local_hidden), nn.ReLU(),
                 nn.Linear(cfg.local_hidden, 2))
             nn.init.zeros_(self.local_mlp[-1].weight)
@@ -446,9 +453,11 @@ class GlyphNet(nn.Module):
         patch of the averaged image; with ``local_neighbours``, its offsets to the points
         before and after it on its contour; with ``local_mid``, the image on a patch around
         the middle of its curve, and the quarter points with 3: both points of curve c, its
-        start and its control, see where B_c(1/2) lies), its slot and the glyph's fully
-        connected layer.  The inputs added by the later options come last, so a model
-        grown with them (zero weights for the new inputs) starts where its source was.
+        start and its control, see where B_c(1/2) lies; with ``local_mid_other``, also
+        those of the curve beside: the one before for a start point, whose end it is, the
+        one after for a control point), its slot and the glyph's fully connected layer.
+        The inputs added by the later options come last, so a model grown with them
+        (zero weights for the new inputs) starts where its source was.
         ``out["beneath"]`` keeps the points it started from."""
         B, C = out["points"].shape[:2]
         m0, m1 = m0.float(), m1.float()
@@ -462,6 +471,8 @@ class GlyphNet(nn.Module):
                                        count_include_pad=True)
         if self.cfg.local_neighbours:
             before, after = neighbour_index(out["next"])
+        if self.cfg.local_mid_other:
+            other = beside_index(out["next"])
         slot = self.local_slot.weight[None].expand(B, -1, -1)  # (B, 2C, 32)
         glyph = self.local_glyph(h.float())[:, None].expand(-1, 2 * C, -1)
         logit = torch.logit(out["points"].float().reshape(B, 2 * C, 2).clamp(1e-4, 1 - 1e-4))
@@ -481,11 +492,15 @@ class GlyphNet(nn.Module):
             if self.cfg.local_neighbours:  # in units of NEIGHBOUR_PX pixels
                 extra += [(_take(pts, before) - pts) * (R / NEIGHBOUR_PX),
                           (_take(pts, after) - pts) * (R / NEIGHBOUR_PX)]
-            for t in ALONG[self.cfg.local_mid]:
-                mid = curve_points(pts.view(B, C, 2, 2), out["next"], t)  # (B, C, 2)
-                gm = (mid.repeat_interleave(2, 1) * 2 - 1)[:, :, None]
-                extra.append(F.grid_sample(image.float(), gm + patch, mode="bilinear",
-                                           padding_mode="zeros", align_corners=False)[:, 0])
+            mids = [curve_points(pts.view(B, C, 2, 2), out["next"], t)  # (B, C, 2) each
+                    for t in ALONG[self.cfg.local_mid]]
+            along = [mid.repeat_interleave(2, 1) for mid in mids]  # (B, 2C, 2): own curve
+            if self.cfg.local_mid_other:  # after all of the own curve's (growth)
+                along += [_take(mid, other) for mid in mids]
+            for q in along:
+                extra.append(F.grid_sample(image.float(), (q * 2 - 1)[:, :, None] + patch,
+                                           mode="bilinear", padding_mode="zeros",
+                                           align_corners=False)[:, 0])
             logit = logit + self.local_mlp(torch.cat(feats + [slot, glyph] + extra, -1))
         points = torch.sigmoid(logit).view(B, C, 2, 2)
         out["beneath"] = out["points"].detach()  # for training's order loss
@@ -514,6 +529,16 @@ def neighbour_index(nxt):
     before = torch.stack([2 * prev + 1, 2 * c], -1).reshape(B, 2 * C)
     after = torch.stack([2 * c + 1, 2 * nxt], -1).reshape(B, 2 * C)
     return before, after
+
+
+def beside_index(nxt):
+    """(B, C) next curve of each curve → (B, 2C): for each of the 2C points (curve c's
+    start 2c, its control 2c + 1) the other curve beside it along its contour: the curve
+    before c for its start (which that curve ends at), the curve after c for its control."""
+    B, C = nxt.shape
+    c = torch.arange(C, device=nxt.device).expand(B, C)
+    prev = torch.empty_like(nxt).scatter_(1, nxt, c)  # the curve whose next is c
+    return torch.stack([prev, nxt], -1).reshape(B, 2 * C)
 
 
 #: local_mid → the points along each curve whose patches a point sees, the middle first (so
