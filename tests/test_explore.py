@@ -116,3 +116,47 @@ def test_upload_an_image(server):
     assert s == 200
     doc = json.loads(out)
     assert doc["letter"] == "O" and len(doc["points"]) == 2 * sum(doc["loop_sizes"])
+
+
+def test_a_glyph_that_would_start_folded_is_shown_straightened(server, monkeypatch):
+    """The network's curves can double back on themselves (a thin hairpin, invisible when
+    filled); the page gets them as vectorize --no-refine writes them, one curve made
+    straight, the rest as predicted."""
+    import base64
+    import io
+    import numpy as np
+    from PIL import Image
+    from glyphvec.apps.predict import Predictor
+    from glyphvec.geometry.curves import CurveSet, Topology
+    from glyphvec.geometry.structure import doubled_back
+    real = Predictor.curves
+
+    def folded(self, *a, **k):
+        out = real(self, *a, **k)
+        cs = out[0]
+        p = cs.points.copy()
+        a0, c0 = cs.segments[0, 0], cs.segments[0, 2]
+        p[0, 1] = c0 + 0.6 * (c0 - a0)  # the control beyond the end, on the chord's line
+        assert doubled_back(CurveSet(p, cs.topology).segments)[0]
+        out[0] = CurveSet(p, cs.topology, cs.strokes, cs.transform, cs.character,
+                          cs.template)
+        folded.sent = p
+        return out
+
+    monkeypatch.setattr(Predictor, "curves", folded)
+    im = Image.new("L", (100, 100), 255)
+    im.paste(0, (20, 20, 80, 80))
+    buf = io.BytesIO()
+    im.save(buf, format="PNG")
+    s, out = call(server, "/api/upload", {"image": base64.b64encode(buf.getvalue()).decode(),
+                                          "letter": "O"})
+    assert s == 200
+    doc = json.loads(out)
+    pts = np.array(doc["points"]).reshape(-1, 2, 2)
+    shown = CurveSet(pts, Topology(tuple(doc["loop_sizes"])))
+    assert not doubled_back(shown.segments).any()
+    sent = folded.sent
+    assert np.allclose(pts[0, 1], 0.5 * (shown.segments[0, 0] + shown.segments[0, 2]),
+                       atol=1e-6)
+    assert np.allclose(pts[1:], sent[1:], atol=1e-6) and np.allclose(pts[0, 0], sent[0, 0],
+                                                                     atol=1e-6)

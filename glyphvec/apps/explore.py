@@ -59,11 +59,21 @@ class Explorer:
             out.append(p)
         return np.array(out, np.float64).reshape(n, 2, 2)
 
+    def shown(self, points, ch: str) -> list:
+        """A glyph's points as the page draws them: a curve of the network's that doubles
+        back on itself made straight (:func:`glyphvec.geometry.fitting.straighten_folds`,
+        as ``vectorize --no-refine`` writes it), so that no glyph starts folded."""
+        from glyphvec.geometry.curves import CurveSet
+        from glyphvec.geometry.fitting import straighten_folds
+        cs = straighten_folds(CurveSet(np.asarray(points, np.float64).reshape(-1, 2, 2),
+                                       self.pred.topologies[ch]))
+        return cs.points.reshape(-1, 2).round(6).tolist()
+
     def glyph(self, row: int) -> dict:
         ch = chr(int(self.lib.letter[row]))
         return {"row": int(row), **self.lib.describe(row),
                 "loop_sizes": list(self.pred.topologies[ch].loop_sizes),
-                "points": self.lib.points(row).reshape(-1, 2).round(6).tolist()}
+                "points": self.shown(self.lib.points(row), ch)}
 
     # -- endpoints ---------------------------------------------------------------------
     def letters(self) -> dict:
@@ -116,7 +126,7 @@ class Explorer:
                 raise ApiError(400, f"image: {e.message}") from None
         return {"letter": q.char, "recognised": q.recognised,
                 "loop_sizes": list(cs.topology.loop_sizes),
-                "points": cs.points.reshape(-1, 2).round(6).tolist()}
+                "points": self.shown(cs.points, q.char)}
 
 
 def make_handler(ex: Explorer):
