@@ -392,6 +392,14 @@ def test_a_correction_grown_wider_or_with_the_curves_middles_starts_where_it_was
         assert torch.allclose(o(x, letters)["points"], heard, atol=1e-6)
         o.local_mlp[0].weight[:, 156:].normal_(0, 0.5)
         assert (o(x, letters)["points"] - heard).abs().max() > 1e-4
+    mm = GlyphNet(replace(cfg, local_mid=3, local_mid_other=True, local_mid_maps=True))
+    assert grow_from(mm, o) == ["local_mlp.0.weight: (16, 183) → (16, 255)"]  # (8 + 16) × 3
+    mm.eval()
+    with torch.no_grad():
+        before = o(x, letters)["points"]
+        assert torch.allclose(mm(x, letters)["points"], before, atol=1e-6)
+        mm.local_mlp[0].weight[:, 183:].normal_(0, 0.5)
+        assert (mm(x, letters)["points"] - before).abs().max() > 1e-4
     w = GlyphNet(replace(cfg, local_hidden=24))
     notes = grow_from(w, src)
     assert "local_mlp.2.weight: (16, 16) → (24, 24)" in notes
@@ -402,7 +410,7 @@ def test_a_correction_grown_wider_or_with_the_curves_middles_starts_where_it_was
     (w(x, letters)["points"] - 0.5).square().sum().backward()
     assert w.local_mlp[-1].weight.grad[:, 16:].abs().sum() > 0
     for bad in (dict(local_patch=0, local_mid=1), dict(local_mid=2),
-                dict(local_mid_other=True)):
+                dict(local_mid_other=True), dict(local_mid_maps=True)):
         with pytest.raises(GlyphvecError, match="local_mid"):
             GlyphNet(replace(cfg, **bad))
     assert ModelConfig.from_json(replace(cfg, local_mid=True).to_json()).local_mid == 1

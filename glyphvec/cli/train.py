@@ -93,6 +93,8 @@ def _given_on_command_line(given: dict, renames: dict) -> dict:
 @click.option("--local-mid-other", is_flag=True, help="Model, with --local-mid: each point "
               "also given those patches on the other curve beside it (a start point: the "
               "curve it ends; a control point: the curve after its own).")
+@click.option("--local-mid-maps", is_flag=True, help="Model, with --local-mid: each point "
+              "also given the first two stages' maps at its curve's --local-mid points.")
 @click.option("--local-hidden", default=128, show_default=True, type=click.IntRange(1),
               help="Model, with --local: units of the correction's two hidden layers (grown "
               "from a narrower one, it starts where that one was).")
@@ -143,7 +145,8 @@ def train(data, out, steps, batch, lr, loss, no_surface, alignment, templates, c
           template_decay, time_limit, resume, align_region, lr_schedule, lr_from, no_classifier,
           damage, damage_mix, precision, compile_, distill, distill_weight, condition, blocks,
           passes, recipe, init, template_alpha, hidden, second, freeze_first, local, local_patch,
-          local_far, local_neighbours, local_mid, local_mid_other, local_hidden, order_weight):
+          local_far, local_neighbours, local_mid, local_mid_other, local_mid_maps, local_hidden,
+          order_weight):
     """Train the predictor (also under torchrun --nproc_per_node=N)."""
     from glyphvec.model.checkpoint import resumed_settings
     from glyphvec.model.network import ModelConfig
@@ -161,7 +164,7 @@ def train(data, out, steps, batch, lr, loss, no_surface, alignment, templates, c
         raise click.UsageError("--local-patch is part of the local correction: only with "
                                "--local N")
     for name in ("local_far", "local_neighbours", "local_mid", "local_mid_other",
-                 "local_hidden", "order_weight"):
+                 "local_mid_maps", "local_hidden", "order_weight"):
         if name in given and not local:
             raise click.UsageError(f"--{name.replace('_', '-')} is part of the local "
                                    f"correction: only with --local N")
@@ -173,6 +176,9 @@ def train(data, out, steps, batch, lr, loss, no_surface, alignment, templates, c
     if local_mid_other and not int(local_mid):
         raise click.UsageError("--local-mid-other samples the --local-mid points of the "
                                "curve beside: give --local-mid 1 or 3")
+    if local_mid_maps and not int(local_mid):
+        raise click.UsageError("--local-mid-maps samples the maps at the --local-mid "
+                               "points: give --local-mid 1 or 3")
     if local_far % 2 == 0 and local_far:
         raise click.UsageError("--local-far must be odd (the averaging square is centred on "
                                "each sample)")
@@ -188,7 +194,8 @@ def train(data, out, steps, batch, lr, loss, no_surface, alignment, templates, c
                      local_far=local_far if local else 0,
                      local_neighbours=local_neighbours and bool(local),
                      local_mid=int(local_mid) if local else 0,
-                     local_mid_other=local_mid_other and bool(local), local_hidden=local_hidden)
+                     local_mid_other=local_mid_other and bool(local),
+                     local_mid_maps=local_mid_maps and bool(local), local_hidden=local_hidden)
     if recipe == "shipped":
         m = SHIPPED_RECIPE["model"]
         if "condition" not in given:

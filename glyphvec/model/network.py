@@ -75,6 +75,8 @@ class ModelConfig:
     local_mid_other: bool = False  # with local_mid: each point also given those patches on
     # the other curve beside it along its contour (a start point is also the end of the
     # curve before; a control point is given the curve after its own)
+    local_mid_maps: bool = False  # with local_mid: each point also given the first two
+    # stages' maps at its own curve's local_mid points (what the encoder saw there)
     classifier: bool = True  # a small separate CNN that recognises the letter from the image
     classifier_arch: str = "conv4"  # "conv4" (trained beside the predictor) or "res"
     placement: dict = field(default_factory=lambda: dict(PLACEMENT))
@@ -269,6 +271,9 @@ class GlyphNet(nn.Module):
             if cfg.local_mid_other and not cfg.local_mid:
                 raise GlyphvecError("local_mid_other samples the local_mid points of the "
                                     "curve beside: with local_mid")
+            if cfg.local_mid_maps and not cfg.local_mid:
+                raise GlyphvecError("local_mid_maps samples the maps at the local_mid "
+                                    "points: with local_mid")
             # what the point is (its slot: curve and start or control point) and what the
             # glyph is (the fully connected layer, reduced), beside the samples; the last
             # layer starts at zero, so an untrained correction moves nothing
@@ -279,7 +284,9 @@ class GlyphNet(nn.Module):
                           + (cfg.local_patch ** 2 if cfg.local_far else 0)
                           + (4 if cfg.local_neighbours else 0)
                           + cfg.local_patch ** 2 * cfg.local_mid
-                          * (2 if cfg.local_mid_other else 1), cfg.local_hidden),
+                          * (2 if cfg.local_mid_other else 1)
+                          + ((cfg.widths[0] + cfg.widths[1]) * cfg.local_mid
+                             if cfg.local_mid_maps else 0), cfg.local_hidden),
                 nn.ReLU(), nn.Linear(cfg.local_hidden, cfg.local_hidden), nn.ReLU(),
                 nn.Linear(cfg.local_hidden, 2))
             nn.init.zeros_(self.local_mlp[-1].weight)
@@ -455,7 +462,8 @@ class GlyphNet(nn.Module):
         the middle of its curve, and the quarter points with 3: both points of curve c, its
         start and its control, see where B_c(1/2) lies; with ``local_mid_other``, also
         those of the curve beside: the one before for a start point, whose end it is, the
-        one after for a control point), its slot and the glyph's fully connected layer.
+        one after for a control point; with ``local_mid_maps``, the two maps at its own
+        curve's points too), its slot and the glyph's fully connected layer.
         The inputs added by the later options come last, so a model grown with them
         (zero weights for the new inputs) starts where its source was.
         ``out["beneath"]`` keeps the points it started from."""
@@ -501,6 +509,11 @@ class GlyphNet(nn.Module):
                 extra.append(F.grid_sample(image.float(), (q * 2 - 1)[:, :, None] + patch,
                                            mode="bilinear", padding_mode="zeros",
                                            align_corners=False)[:, 0])
+            if self.cfg.local_mid_maps:  # last of all (growth)
+                for q in along[:len(mids)]:
+                    extra += [F.grid_sample(m, (q * 2 - 1)[:, :, None], mode="bilinear",
+                                            padding_mode="border", align_corners=False)
+                              [..., 0].transpose(1, 2) for m in (m0, m1)]
             logit = logit + self.local_mlp(torch.cat(feats + [slot, glyph] + extra, -1))
         points = torch.sigmoid(logit).view(B, C, 2, 2)
         out["beneath"] = out["points"].detach()  # for training's order loss
