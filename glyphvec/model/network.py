@@ -538,7 +538,7 @@ def neighbour_index(nxt):
     along its contour."""
     B, C = nxt.shape
     c = torch.arange(C, device=nxt.device).expand(B, C)
-    prev = torch.empty_like(nxt).scatter_(1, nxt, c)  # the curve whose next is c
+    prev = previous_curve(nxt)
     before = torch.stack([2 * prev + 1, 2 * c], -1).reshape(B, 2 * C)
     after = torch.stack([2 * c + 1, 2 * nxt], -1).reshape(B, 2 * C)
     return before, after
@@ -549,9 +549,14 @@ def beside_index(nxt):
     start 2c, its control 2c + 1) the other curve beside it along its contour: the curve
     before c for its start (which that curve ends at), the curve after c for its control."""
     B, C = nxt.shape
+    return torch.stack([previous_curve(nxt), nxt], -1).reshape(B, 2 * C)
+
+
+def previous_curve(nxt):
+    """(B, C) next curve of each curve → (B, C) the curve whose next is each curve."""
+    B, C = nxt.shape
     c = torch.arange(C, device=nxt.device).expand(B, C)
-    prev = torch.empty_like(nxt).scatter_(1, nxt, c)  # the curve whose next is c
-    return torch.stack([prev, nxt], -1).reshape(B, 2 * C)
+    return torch.empty_like(nxt).scatter_(1, nxt, c)
 
 
 #: local_mid → the points along each curve whose patches a point sees, the middle first (so
