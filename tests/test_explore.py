@@ -103,7 +103,8 @@ def test_huge_body_refused_and_server_still_up(server):
     assert call(server, "/api/letters")[0] == 200
 
 
-def test_upload_an_image(server):
+def upload_square(server):
+    """POST a picture of a black square as an O; → the answer's JSON (status 200)."""
     import base64
     import io
     from PIL import Image
@@ -114,7 +115,11 @@ def test_upload_an_image(server):
     s, out = call(server, "/api/upload", {"image": base64.b64encode(buf.getvalue()).decode(),
                                           "letter": "O"})
     assert s == 200
-    doc = json.loads(out)
+    return json.loads(out)
+
+
+def test_upload_an_image(server):
+    doc = upload_square(server)
     assert doc["letter"] == "O" and len(doc["points"]) == 2 * sum(doc["loop_sizes"])
 
 
@@ -122,10 +127,7 @@ def test_a_glyph_that_would_start_folded_is_shown_straightened(server, monkeypat
     """The network's curves can double back on themselves (a thin hairpin, invisible when
     filled); the page gets them as vectorize --no-refine writes them, one curve made
     straight, the rest as predicted."""
-    import base64
-    import io
     import numpy as np
-    from PIL import Image
     from glyphvec.apps.predict import Predictor
     from glyphvec.geometry.curves import CurveSet, Topology
     from glyphvec.geometry.structure import doubled_back
@@ -144,14 +146,7 @@ def test_a_glyph_that_would_start_folded_is_shown_straightened(server, monkeypat
         return out
 
     monkeypatch.setattr(Predictor, "curves", folded)
-    im = Image.new("L", (100, 100), 255)
-    im.paste(0, (20, 20, 80, 80))
-    buf = io.BytesIO()
-    im.save(buf, format="PNG")
-    s, out = call(server, "/api/upload", {"image": base64.b64encode(buf.getvalue()).decode(),
-                                          "letter": "O"})
-    assert s == 200
-    doc = json.loads(out)
+    doc = upload_square(server)
     pts = np.array(doc["points"]).reshape(-1, 2, 2)
     shown = CurveSet(pts, Topology(tuple(doc["loop_sizes"])))
     assert not doubled_back(shown.segments).any()
