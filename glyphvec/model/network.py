@@ -486,34 +486,25 @@ class GlyphNet(nn.Module):
         logit = torch.logit(out["points"].float().reshape(B, 2 * C, 2).clamp(1e-4, 1 - 1e-4))
         for _ in range(self.cfg.local):
             pts = torch.sigmoid(logit)
-            g = (pts * 2 - 1)[:, :, None]  # grid_sample's [-1, 1], pixel edges at ±1
-            feats = [F.grid_sample(m, g, mode="bilinear", padding_mode="border",
-                                   align_corners=False)[..., 0].transpose(1, 2)
-                     for m in (m0, m1)]
+            feats = _maps_at((m0, m1), pts)
             if k:
-                feats.append(F.grid_sample(image.float(), g + patch, mode="bilinear",
-                                           padding_mode="zeros", align_corners=False)[:, 0])
+                feats.append(_patch_at(image, pts, patch))
             extra = []
             if far:
-                extra.append(F.grid_sample(blurred, g + patch * far, mode="bilinear",
-                                           padding_mode="zeros", align_corners=False)[:, 0])
+                extra.append(_patch_at(blurred, pts, patch * far))
             if self.cfg.local_neighbours:  # in units of NEIGHBOUR_PX pixels
                 extra += [(_take(pts, before) - pts) * (R / NEIGHBOUR_PX),
                           (_take(pts, after) - pts) * (R / NEIGHBOUR_PX)]
-            mids = [curve_points(pts.view(B, C, 2, 2), out["next"], t)  # (B, C, 2) each
-                    for t in ALONG[self.cfg.local_mid]]
-            along = [mid.repeat_interleave(2, 1) for mid in mids]  # (B, 2C, 2): own curve
-            if self.cfg.local_mid_other:  # after all of the own curve's (growth)
-                along += [_take(mid, other) for mid in mids]
-            for q in along:
-                extra.append(F.grid_sample(image.float(), (q * 2 - 1)[:, :, None] + patch,
-                                           mode="bilinear", padding_mode="zeros",
-                                           align_corners=False)[:, 0])
-            if self.cfg.local_mid_maps:  # last of all (growth)
-                for q in along[:len(mids)]:
-                    extra += [F.grid_sample(m, (q * 2 - 1)[:, :, None], mode="bilinear",
-                                            padding_mode="border", align_corners=False)
-                              [..., 0].transpose(1, 2) for m in (m0, m1)]
+            if self.cfg.local_mid:  # sampled once a curve; both its points get the samples
+                seg = segments_from_points(pts.view(B, C, 2, 2), out["next"])
+                mids = [bezier_at(seg, t) for t in ALONG[self.cfg.local_mid]]  # (B, C, 2)
+                near = [_patch_at(image, mid, patch) for mid in mids]  # (B, C, k²)
+                extra += [p.repeat_interleave(2, 1) for p in near]
+                if self.cfg.local_mid_other:  # after all of the own curve's (growth)
+                    extra += [_take(p, other) for p in near]
+                if self.cfg.local_mid_maps:  # last of all (growth)
+                    extra += [f.repeat_interleave(2, 1) for mid in mids
+                              for f in _maps_at((m0, m1), mid)]
             logit = logit + self.local_mlp(torch.cat(feats + [slot, glyph] + extra, -1))
         points = torch.sigmoid(logit).view(B, C, 2, 2)
         out["beneath"] = out["points"].detach()  # for training's order loss
@@ -567,8 +558,27 @@ ALONG = {0: (), 1: (0.5,), 3: (0.5, 0.25, 0.75)}
 def curve_points(points, nxt, t: float):
     """(B, C, 2, 2) start and control point of each curve, (B, C) next curve → (B, C, 2)
     each quadratic's point at ``t`` (at 1/2: a quarter of each end and half the control)."""
-    seg = segments_from_points(points, nxt)
+    return bezier_at(segments_from_points(points, nxt), t)
+
+
+def bezier_at(seg, t: float):
+    """(B, C, 3, 2) quadratics → (B, C, 2) each one's point at ``t``."""
     return (1 - t) ** 2 * seg[:, :, 0] + 2 * (1 - t) * t * seg[:, :, 1] + t ** 2 * seg[:, :, 2]
+
+
+def _maps_at(maps, q):
+    """Each (B, ch, h, w) map sampled (bilinear, edges held) at (B, N, 2) canvas points
+    → a list of (B, N, ch)."""
+    g = (q * 2 - 1)[:, :, None]  # grid_sample's [-1, 1], pixel edges at ±1
+    return [F.grid_sample(m, g, mode="bilinear", padding_mode="border",
+                          align_corners=False)[..., 0].transpose(1, 2) for m in maps]
+
+
+def _patch_at(image, q, offsets):
+    """(B, 1, R, R) image sampled (bilinear, zero outside) at (B, N, 2) canvas points
+    plus (1, 1, K, 2) offsets in grid units → (B, N, K)."""
+    return F.grid_sample(image.float(), (q * 2 - 1)[:, :, None] + offsets, mode="bilinear",
+                         padding_mode="zeros", align_corners=False)[:, 0]
 
 
 def _take(pts, idx):
