@@ -173,12 +173,10 @@ def train(data, out, steps, batch, lr, loss, no_surface, alignment, templates, c
     if int(local_mid) and not local_patch:
         raise click.UsageError("--local-mid samples the image on a patch: not with "
                                "--local-patch 0")
-    if local_mid_other and not int(local_mid):
-        raise click.UsageError("--local-mid-other samples the --local-mid points of the "
-                               "curve beside: give --local-mid 1 or 3")
-    if local_mid_maps and not int(local_mid):
-        raise click.UsageError("--local-mid-maps samples the maps at the --local-mid "
-                               "points: give --local-mid 1 or 3")
+    for flag, on in (("--local-mid-other", local_mid_other), ("--local-mid-maps", local_mid_maps)):
+        if on and not int(local_mid):
+            raise click.UsageError(f"{flag} samples at the --local-mid points: give "
+                                   f"--local-mid 1 or 3")
     if local_far % 2 == 0 and local_far:
         raise click.UsageError("--local-far must be odd (the averaging square is centred on "
                                "each sample)")

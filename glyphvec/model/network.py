@@ -268,12 +268,10 @@ class GlyphNet(nn.Module):
                                     f"one of {', '.join(map(str, ALONG))}")
             if cfg.local_mid and not cfg.local_patch:
                 raise GlyphvecError("local_mid samples the image on a patch: with local_patch")
-            if cfg.local_mid_other and not cfg.local_mid:
-                raise GlyphvecError("local_mid_other samples the local_mid points of the "
-                                    "curve beside: with local_mid")
-            if cfg.local_mid_maps and not cfg.local_mid:
-                raise GlyphvecError("local_mid_maps samples the maps at the local_mid "
-                                    "points: with local_mid")
+            for name in ("local_mid_other", "local_mid_maps"):
+                if getattr(cfg, name) and not cfg.local_mid:
+                    raise GlyphvecError(f"{name} samples at the local_mid points: with "
+                                        f"local_mid")
             # what the point is (its slot: curve and start or control point) and what the
             # glyph is (the fully connected layer, reduced), beside the samples; the last
             # layer starts at zero, so an untrained correction moves nothing
