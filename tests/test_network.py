@@ -400,6 +400,24 @@ def test_a_correction_grown_wider_or_with_the_curves_middles_starts_where_it_was
         assert torch.allclose(mm(x, letters)["points"], before, atol=1e-6)
         mm.local_mlp[0].weight[:, 183:].normal_(0, 0.5)
         assert (mm(x, letters)["points"] - before).abs().max() > 1e-4
+    mo = GlyphNet(replace(cfg, local_mid=3, local_mid_other=True, local_mid_maps=True,
+                          local_mid_other_maps=True))  # the maps on the curve beside, last
+    assert grow_from(mo, mm) == ["local_mlp.0.weight: (16, 255) → (16, 327)"]
+    mo.eval()
+    seen = []
+    mo.local_mlp[0].register_forward_hook(lambda mod, i, o: seen.append(i[0]))
+    with torch.no_grad():
+        before = mm(x, letters)["points"]
+        out = mo(x, letters)
+        assert torch.allclose(out["points"], before, atol=1e-6)
+        own, beside = seen[0][..., 183:255], seen[0][..., 255:327]
+        nxt = out["next"]
+        prev = torch.empty_like(nxt).scatter_(1, nxt, torch.arange(nxt.shape[1]).expand_as(nxt))
+        for b in range(3):  # a start point sees the curve before's, a control the one after's
+            assert torch.equal(beside[b, 0::2], own[b, 2 * prev[b]])
+            assert torch.equal(beside[b, 1::2], own[b, 2 * nxt[b]])
+        mo.local_mlp[0].weight[:, 255:].normal_(0, 0.5)
+        assert (mo(x, letters)["points"] - before).abs().max() > 1e-4
     w = GlyphNet(replace(cfg, local_hidden=24))
     notes = grow_from(w, src)
     assert "local_mlp.2.weight: (16, 16) → (24, 24)" in notes
@@ -410,7 +428,8 @@ def test_a_correction_grown_wider_or_with_the_curves_middles_starts_where_it_was
     (w(x, letters)["points"] - 0.5).square().sum().backward()
     assert w.local_mlp[-1].weight.grad[:, 16:].abs().sum() > 0
     for bad in (dict(local_patch=0, local_mid=1), dict(local_mid=2),
-                dict(local_mid_other=True), dict(local_mid_maps=True)):
+                dict(local_mid_other=True), dict(local_mid_maps=True),
+                dict(local_mid_other_maps=True)):
         with pytest.raises(GlyphvecError, match="local_mid"):
             GlyphNet(replace(cfg, **bad))
     assert ModelConfig.from_json(replace(cfg, local_mid=True).to_json()).local_mid == 1

@@ -765,7 +765,8 @@ def test_a_local_correction_trains_on_a_model_held_fixed(tiny_data, tmp_path):
     r = _train(tiny_data, bad, 2, "--local-patch", 3)
     assert r.exit_code == 2 and "--local N" in r.output and not bad.exists()
     for extra in (("--local-far", 3), ("--local-neighbours",), ("--local-mid", 1),
-                  ("--local-mid-other",), ("--local-mid-maps",), ("--local-hidden", 64)):
+                  ("--local-mid-other",), ("--local-mid-maps",), ("--local-mid-other-maps",),
+                  ("--local-hidden", 64)):
         r = _train(tiny_data, bad, 2, *extra)
         assert r.exit_code == 2 and "--local N" in r.output and not bad.exists()
     r = _train(tiny_data, bad, 2, "--local", 1, "--local-patch", 0, "--local-far", 3)
@@ -774,15 +775,17 @@ def test_a_local_correction_trains_on_a_model_held_fixed(tiny_data, tmp_path):
     assert r.exit_code == 2 and "odd" in r.output and not bad.exists()
     r = _train(tiny_data, bad, 2, "--local", 1, "--local-patch", 0, "--local-mid", 3)
     assert r.exit_code == 2 and "--local-patch 0" in r.output and not bad.exists()
-    for flag in ("--local-mid-other", "--local-mid-maps"):
+    for flag in ("--local-mid-other", "--local-mid-maps", "--local-mid-other-maps"):
         r = _train(tiny_data, bad, 2, "--local", 1, flag)
         assert r.exit_code == 2 and "--local-mid 1 or 3" in r.output and not bad.exists()
     c = tmp_path / "c"  # the middles' patch and a wider correction, grown from the same file
     r = _train(tiny_data, c, 2, *opts, "--local-mid", 3, "--local-mid-other",
-               "--local-mid-maps", "--local-hidden", 48, "--order-weight", 0.1)
+               "--local-mid-maps", "--local-mid-other-maps", "--local-hidden", 48,
+               "--order-weight", 0.1)
     assert r.exit_code == 0, r.output
     m = load_weights(c / "model.safetensors")
     assert m.cfg.local_mid == 3 and m.cfg.local_mid_other and m.cfg.local_mid_maps
+    assert m.cfg.local_mid_other_maps
     assert m.cfg.local_hidden == 48
     assert m.local_mlp[2].weight.shape == (48, 48)
     assert json.loads((c / "config.json").read_text())["order_weight"] == 0.1

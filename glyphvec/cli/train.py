@@ -95,6 +95,8 @@ def _given_on_command_line(given: dict, renames: dict) -> dict:
               "curve it ends; a control point: the curve after its own).")
 @click.option("--local-mid-maps", is_flag=True, help="Model, with --local-mid: each point "
               "also given the first two stages' maps at its curve's --local-mid points.")
+@click.option("--local-mid-other-maps", is_flag=True, help="Model, with --local-mid: each "
+              "point also given those maps at the --local-mid points of the curve beside it.")
 @click.option("--local-hidden", default=128, show_default=True, type=click.IntRange(1),
               help="Model, with --local: units of the correction's two hidden layers (grown "
               "from a narrower one, it starts where that one was).")
@@ -145,8 +147,8 @@ def train(data, out, steps, batch, lr, loss, no_surface, alignment, templates, c
           template_decay, time_limit, resume, align_region, lr_schedule, lr_from, no_classifier,
           damage, damage_mix, precision, compile_, distill, distill_weight, condition, blocks,
           passes, recipe, init, template_alpha, hidden, second, freeze_first, local, local_patch,
-          local_far, local_neighbours, local_mid, local_mid_other, local_mid_maps, local_hidden,
-          order_weight):
+          local_far, local_neighbours, local_mid, local_mid_other, local_mid_maps,
+          local_mid_other_maps, local_hidden, order_weight):
     """Train the predictor (also under torchrun --nproc_per_node=N)."""
     from glyphvec.model.checkpoint import resumed_settings
     from glyphvec.model.network import ModelConfig
@@ -164,7 +166,7 @@ def train(data, out, steps, batch, lr, loss, no_surface, alignment, templates, c
         raise click.UsageError("--local-patch is part of the local correction: only with "
                                "--local N")
     for name in ("local_far", "local_neighbours", "local_mid", "local_mid_other",
-                 "local_mid_maps", "local_hidden", "order_weight"):
+                 "local_mid_maps", "local_mid_other_maps", "local_hidden", "order_weight"):
         if name in given and not local:
             raise click.UsageError(f"--{name.replace('_', '-')} is part of the local "
                                    f"correction: only with --local N")
@@ -173,7 +175,8 @@ def train(data, out, steps, batch, lr, loss, no_surface, alignment, templates, c
     if int(local_mid) and not local_patch:
         raise click.UsageError("--local-mid samples the image on a patch: not with "
                                "--local-patch 0")
-    for flag, on in (("--local-mid-other", local_mid_other), ("--local-mid-maps", local_mid_maps)):
+    for flag, on in (("--local-mid-other", local_mid_other), ("--local-mid-maps", local_mid_maps),
+                     ("--local-mid-other-maps", local_mid_other_maps)):
         if on and not int(local_mid):
             raise click.UsageError(f"{flag} samples at the --local-mid points: give "
                                    f"--local-mid 1 or 3")
@@ -193,7 +196,9 @@ def train(data, out, steps, batch, lr, loss, no_surface, alignment, templates, c
                      local_neighbours=local_neighbours and bool(local),
                      local_mid=int(local_mid) if local else 0,
                      local_mid_other=local_mid_other and bool(local),
-                     local_mid_maps=local_mid_maps and bool(local), local_hidden=local_hidden)
+                     local_mid_maps=local_mid_maps and bool(local),
+                     local_mid_other_maps=local_mid_other_maps and bool(local),
+                     local_hidden=local_hidden)
     if recipe == "shipped":
         m = SHIPPED_RECIPE["model"]
         if "condition" not in given:

@@ -77,6 +77,8 @@ class ModelConfig:
     # curve before; a control point is given the curve after its own)
     local_mid_maps: bool = False  # with local_mid: each point also given the first two
     # stages' maps at its own curve's local_mid points (what the encoder saw there)
+    local_mid_other_maps: bool = False  # with local_mid: also those maps at the local_mid
+    # points of the other curve beside it (the curve local_mid_other's patches are on)
     classifier: bool = True  # a small separate CNN that recognises the letter from the image
     classifier_arch: str = "conv4"  # "conv4" (trained beside the predictor) or "res"
     placement: dict = field(default_factory=lambda: dict(PLACEMENT))
@@ -268,7 +270,7 @@ class GlyphNet(nn.Module):
                                     f"one of {', '.join(map(str, ALONG))}")
             if cfg.local_mid and not cfg.local_patch:
                 raise GlyphvecError("local_mid samples the image on a patch: with local_patch")
-            for name in ("local_mid_other", "local_mid_maps"):
+            for name in ("local_mid_other", "local_mid_maps", "local_mid_other_maps"):
                 if getattr(cfg, name) and not cfg.local_mid:
                     raise GlyphvecError(f"{name} samples at the local_mid points: with "
                                         f"local_mid")
@@ -283,8 +285,9 @@ class GlyphNet(nn.Module):
                           + (4 if cfg.local_neighbours else 0)
                           + cfg.local_patch ** 2 * cfg.local_mid
                           * (2 if cfg.local_mid_other else 1)
-                          + ((cfg.widths[0] + cfg.widths[1]) * cfg.local_mid
-                             if cfg.local_mid_maps else 0), cfg.local_hidden),
+                          + (cfg.widths[0] + cfg.widths[1]) * cfg.local_mid
+                          * (int(cfg.local_mid_maps) + int(cfg.local_mid_other_maps)),
+                          cfg.local_hidden),
                 nn.ReLU(), nn.Linear(cfg.local_hidden, cfg.local_hidden), nn.ReLU(),
                 nn.Linear(cfg.local_hidden, 2))
             nn.init.zeros_(self.local_mlp[-1].weight)
@@ -461,7 +464,8 @@ class GlyphNet(nn.Module):
         start and its control, see where B_c(1/2) lies; with ``local_mid_other``, also
         those of the curve beside: the one before for a start point, whose end it is, the
         one after for a control point; with ``local_mid_maps``, the two maps at its own
-        curve's points too), its slot and the glyph's fully connected layer.
+        curve's points too; with ``local_mid_other_maps``, the maps at the curve beside's),
+        its slot and the glyph's fully connected layer.
         The inputs added by the later options come last, so a model grown with them
         (zero weights for the new inputs) starts where its source was.
         ``out["beneath"]`` keeps the points it started from."""
@@ -477,7 +481,7 @@ class GlyphNet(nn.Module):
                                        count_include_pad=True)
         if self.cfg.local_neighbours:
             before, after = neighbour_index(out["next"])
-        if self.cfg.local_mid_other:
+        if self.cfg.local_mid_other or self.cfg.local_mid_other_maps:
             other = beside_index(out["next"])
         slot = self.local_slot.weight[None].expand(B, -1, -1)  # (B, 2C, 32)
         glyph = self.local_glyph(h.float())[:, None].expand(-1, 2 * C, -1)
@@ -500,9 +504,12 @@ class GlyphNet(nn.Module):
                 extra += [p.repeat_interleave(2, 1) for p in near]
                 if self.cfg.local_mid_other:  # after all of the own curve's (growth)
                     extra += [_take(p, other) for p in near]
-                if self.cfg.local_mid_maps:  # last of all (growth)
-                    extra += [f.repeat_interleave(2, 1) for mid in mids
-                              for f in _maps_at((m0, m1), mid)]
+                if self.cfg.local_mid_maps or self.cfg.local_mid_other_maps:
+                    at = [f for mid in mids for f in _maps_at((m0, m1), mid)]  # (B, C, ·)
+                    if self.cfg.local_mid_maps:  # after the patches (growth)
+                        extra += [f.repeat_interleave(2, 1) for f in at]
+                    if self.cfg.local_mid_other_maps:  # last of all (growth)
+                        extra += [_take(f, other) for f in at]
             logit = logit + self.local_mlp(torch.cat(feats + [slot, glyph] + extra, -1))
         points = torch.sigmoid(logit).view(B, C, 2, 2)
         out["beneath"] = out["points"].detach()  # for training's order loss
@@ -580,7 +587,8 @@ def _patch_at(image, q, offsets):
 
 
 def _take(pts, idx):
-    """(B, N, 2) points, (B, N) index → (B, N, 2) the points at the index."""
+    """(B, N, F) points (or anything per point), (B, M) index → (B, M, F) those at the
+    index."""
     return torch.gather(pts, 1, idx[..., None].expand(-1, -1, pts.shape[-1]))
 
 
