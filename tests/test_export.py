@@ -116,3 +116,59 @@ def test_raster_of_box_has_its_area(box_font):
     want = (0.8 * 600 / 700) * 0.8 * 128 * 128
     assert s.raster.sum() / 255 == pytest.approx(want, rel=0.01)
     assert rasterize(s.outline, 64).shape == (64, 64)
+
+
+def _through_the_pen(outline, affine, height, width):
+    """What fontTools' FreeTypePen renders of ``outline`` drawn through ``affine``."""
+    from fontTools.pens.freetypePen import FreeTypePen
+    from fontTools.pens.transformPen import TransformPen
+    pen = FreeTypePen(None)
+    outline.draw(TransformPen(pen, affine))
+    buf, _ = pen.buffer(width=width, height=height)
+    return np.frombuffer(buf, dtype=np.uint8).reshape(height, width)
+
+
+def test_an_outline_renders_to_the_bytes_the_freetype_pen_gives():
+    """Outlines go to FreeType as arrays, not point by point through the pen: the same
+    bytes on lines and quadratics, several contours, either direction, points on the
+    rounding boundaries of 26.6 fixed point, a traced picture's thousands of points,
+    the canvas and an image's own grid, and an empty outline."""
+    from glyphvec.geometry.frame import Transform
+    from glyphvec.geometry.raster import coverage_on
+    from glyphvec.geometry.trace import iso_outline
+    rng = np.random.default_rng(3)
+    outlines = []
+    for _ in range(20):
+        loops = []
+        for _ in range(rng.integers(1, 4)):
+            n = int(rng.integers(3, 12))
+            ang = np.sort(rng.uniform(0, 2 * np.pi, n)) * rng.choice([1, -1])
+            r = rng.uniform(0.1, 0.45)
+            on = 0.5 + r * np.stack([np.cos(ang), np.sin(ang)], 1) + rng.normal(0, 0.02, (n, 2))
+            if rng.random() < 0.5:
+                on = np.round(on * 128 * 64 + 0.5) / (128 * 64)  # halves of 1/64 px
+            nxt = np.roll(on, -1, 0)
+            ctrl = np.where(rng.random((n, 1)) < 0.5, (on + nxt) / 2,
+                            (on + nxt) / 2 + rng.normal(0, 0.03, (n, 2)))
+            loops.append(np.stack([on, ctrl, nxt], 1))
+        outlines.append(Outline(loops))
+    yy, xx = np.mgrid[0:90, 0:70]
+    ink = np.clip(14 - np.hypot(xx - 35.3, yy - 44.8) / 2, 0, 1) \
+        - np.clip(7 - np.hypot(xx - 31.0, yy - 47.1) / 2, 0, 1)
+    px = Transform(1.0, 1.0, 0.0, 0.0)
+    traced = iso_outline(ink, px, 0.35)
+    assert len(traced) > 200
+    outlines += [traced, Outline([])]
+    lines = 0
+    for o in outlines:
+        for res in (128, 61):
+            a = rasterize(o, res)
+            assert a.dtype == np.uint8
+            assert np.array_equal(a, _through_the_pen(o, (res, 0, 0, -res, 0, res), res, res))
+        lines += sum(int(np.isclose(c[:, 1], (c[:, 0] + c[:, 2]) / 2).all(1).sum())
+                     for c in o.contours)
+    assert lines > 100 and rasterize(outlines[0]).any()
+    cov = coverage_on(traced, px, 90, 70)
+    assert np.array_equal(np.rint(cov * 255).astype(np.uint8),
+                          _through_the_pen(traced, (1.0, 0, 0, -1.0, 0.0, 90.0), 90, 70))
+    assert 0.3 < cov.sum() / (ink > 0.35).sum() < 3  # pixels, not canvas units

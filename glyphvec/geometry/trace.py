@@ -27,11 +27,7 @@ def iso_outline(ink: np.ndarray, transform: Transform, level: float = 0.5,
     contours = []
     for line in gen.lines(level):
         pts = transform.apply(np.asarray(line, dtype=np.float64) - 1.0 + 0.5)  # pixel centres
-        keep = [pts[0]]
-        for q in pts[1:]:
-            if np.hypot(*(q - keep[-1])) >= min_step:
-                keep.append(q)
-        pts = np.array(keep)
+        pts = pts[_spaced(pts.tolist(), min_step)]
         if len(pts) >= 2 and np.hypot(*(pts[-1] - pts[0])) < min_step:
             pts = pts[:-1]  # the closing vertex repeats the first
         if len(pts) < 3:
@@ -43,6 +39,19 @@ def iso_outline(ink: np.ndarray, transform: Transform, level: float = 0.5,
         a, c = pts, np.roll(pts, -1, axis=0)
         contours.append(np.stack([a, 0.5 * (a + c), c], 1))
     return Outline(contours)
+
+
+def _spaced(pts: list, min_step: float) -> list[int]:
+    """Indices of the vertices kept when each is dropped that lies closer than
+    ``min_step`` to the last one kept (the first is kept): one pass over Python floats, as
+    a traced picture's contours have thousands of vertices."""
+    import math
+    keep, (lx, ly) = [0], pts[0]
+    for i, (x, y) in enumerate(pts[1:], 1):
+        if math.hypot(x - lx, y - ly) >= min_step:
+            keep.append(i)
+            lx, ly = x, y
+    return keep
 
 
 #: an image whose grey edge band is wider than this (pixels) is treated as blurred
