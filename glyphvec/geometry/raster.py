@@ -62,7 +62,7 @@ _FT_POS = np.dtype(f"i{ctypes.sizeof(ctypes.c_long)}")
 
 
 def _outline_arrays(outline, affine):
-    """(points (N, 2) int64 in 26.6 fixed point, tags (N,) uint8, contour ends (K,) int16)
+    """(points (N, 2) FT_Pos in 26.6 fixed point, tags (N,) uint8, contour ends (K,) int16)
     of ``outline`` through ``affine`` as ``Outline.draw`` into ``TransformPen`` into
     ``FreeTypePen`` gives them: each contour's start on the curve, then per segment its
     end (a line) or its control and end (a quadratic), the transform computed in the same
@@ -94,7 +94,6 @@ def _outline_arrays(outline, affine):
 def _ft_bitmap(points, tags, ends, height: int, width: int) -> np.ndarray:
     """FreeType's anti-aliased, nonzero-fill rendering of an outline given as arrays
     (:func:`_outline_arrays`), as ``FreeTypePen.buffer`` makes it → uint8 (height, width)."""
-    import ctypes
     import freetype
     from freetype.ft_structs import FT_Bitmap, FT_Outline, FT_Vector
     from freetype.raw import FT_Outline_Get_Bitmap
