@@ -203,6 +203,32 @@ def test_growth_refuses_what_would_change_the_model():
         grow_from(GlyphNet(cfg), keyed)
 
 
+def test_a_model_with_another_classifier_grows_without_it():
+    """The shipped file's classifier is a "res" one (train-classifier); a run grown from it
+    trains its own "conv4" beside the points: the points are the source's, the classifier
+    is the model's own, and a classifier of the same kind is still taken."""
+    from dataclasses import replace
+    from glyphvec.model.network import grow_from
+    cfg = ModelConfig(widths=(8, 16), blocks=(1, 1), condition="film", embed=16, hidden=32)
+    src = _trained_like(replace(cfg, classifier_arch="res"))
+    m = GlyphNet(cfg)
+    own = {k: v.clone() for k, v in m.state_dict().items() if k.startswith("classifier.")}
+    notes = grow_from(m, src)
+    assert any("classifier" in n and "res" in n for n in notes)
+    m.eval()
+    x, letters = torch.rand(2, 1, 128, 128), torch.tensor([0, 14])
+    with torch.no_grad():
+        assert torch.allclose(m(x, letters)["points"], src(x, letters)["points"], atol=1e-6)
+    got = m.state_dict()
+    assert own and all(torch.equal(got[k], v) for k, v in own.items())
+    bare = GlyphNet(replace(cfg, classifier=False))
+    grow_from(bare, src)  # a model without a classifier takes the rest
+    assert bare.classifier is None
+    same = _trained_like(cfg, seed=1)
+    assert not any("classifier" in n for n in grow_from(m, same))
+    assert all(torch.equal(m.state_dict()[k], v) for k, v in same.state_dict().items())
+
+
 def test_a_second_pass_of_its_own_grown_from_a_one_pass_model_starts_as_it():
     """Lever d, its second form: a second network with its own weights, grown from a
     trained one-pass model, returns that model's points; held fixed, the first pass gets

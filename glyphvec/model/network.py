@@ -672,6 +672,9 @@ def grow_from(model: GlyphNet, source: GlyphNet) -> list[str]:
     second="own"``) gives its weights to both passes: the second network's drawing input
     and its point head start at zero, so the model returns the source's points.
 
+    The source's letter classifier is left out where the model's is of another kind or
+    absent (the shipped file's ``res`` classifier, trained by ``train-classifier``, under a
+    run that trains a ``conv4`` beside the points): it does not touch the points.
     Anything else (a source part the model lacks, a convolution of another width, another
     letter set) is refused.  Returns a line per tensor that was not copied as it was."""
     to_own = source.cfg.passes == 1 and model.second is not None
@@ -680,6 +683,13 @@ def grow_from(model: GlyphNet, source: GlyphNet) -> list[str]:
         if a != b and not (key == "passes" and to_own):
             raise GlyphvecError(f"the model to start from has {key} {a!r}, this one {b!r}")
     src, dst = source.state_dict(), model.state_dict()
+    notes = []
+    if source.classifier is not None and (model.classifier is None or source.cfg.classifier_arch
+                                          != model.cfg.classifier_arch):
+        # the letter classifier is a network of its own, beside the points: a model with
+        # another kind (the shipped file's "res", from train-classifier) trains its own
+        src = {k: v for k, v in src.items() if not k.startswith("classifier.")}
+        notes.append(f"classifier: the source's ({source.cfg.classifier_arch}) not taken")
     missing = sorted(set(src) - set(dst))
     if missing:
         raise GlyphvecError(f"the model to start from has parts this one lacks "
@@ -689,7 +699,7 @@ def grow_from(model: GlyphNet, source: GlyphNet) -> list[str]:
         for key in dst:
             if key.startswith("second.") and key[7:] in src:
                 src[key] = src[key[7:]]
-    notes, out = [], {}
+    out = {}
     for key, t in dst.items():
         if to_own and key.startswith("second.head_points."):
             out[key] = torch.zeros_like(t)  # the correction starts at zero
