@@ -172,3 +172,9 @@ def test_an_outline_renders_to_the_bytes_the_freetype_pen_gives():
     assert np.array_equal(np.rint(cov * 255).astype(np.uint8),
                           _through_the_pen(traced, (1.0, 0, 0, -1.0, 0.0, 90.0), 90, 70))
     assert 0.3 < cov.sum() / (ink > 0.35).sum() < 3  # pixels, not canvas units
+    bad = outlines[0].contours[0].copy()
+    bad[1, 1] = np.nan  # what the pen does with it, it still does: refuse it
+    with pytest.raises(ValueError):
+        _through_the_pen(Outline([bad]), (128, 0, 0, -128, 0, 128), 128, 128)
+    with pytest.raises(ValueError):
+        rasterize(Outline([bad]))

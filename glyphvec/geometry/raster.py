@@ -67,12 +67,15 @@ def _outline_arrays(outline, affine):
     ``FreeTypePen`` gives them: each contour's start on the curve, then per segment its
     end (a line) or its control and end (a quadratic), the transform computed in the same
     order (``xx*x + yx*y + dx``) and rounded as ``otRound(v * 64)``; None if there are
-    more points than an FT_Outline holds (the pen's path then says what happens)."""
+    more points than an FT_Outline holds, an empty contour or a coordinate that is not
+    finite (the pen's path then says what happens, as it did before)."""
     from glyphvec.geometry.outline import _lines
     xx, xy, yx, yy, dx, dy = (float(v) for v in affine)
     pts, tags, ends, n = [], [], [], 0
     for c in outline.contours:
         c = np.asarray(c, dtype=np.float64)
+        if len(c) == 0:
+            return None
         keep = np.stack([~_lines(c), np.ones(len(c), bool)], 1).ravel()
         p = np.concatenate([c[:1, 0], c[:, 1:].reshape(-1, 2)[keep]])
         t = np.concatenate([[_TAG_ON], np.tile([_TAG_CONIC, _TAG_ON], len(c))[keep]])
@@ -87,6 +90,8 @@ def _outline_arrays(outline, affine):
     p = np.concatenate(pts)
     x, y = p[:, 0], p[:, 1]
     q = np.stack([xx * x + yx * y + dx, xy * x + yy * y + dy], 1)
+    if not np.isfinite(q).all():
+        return None
     fixed = np.floor(q * 64 + 0.5).astype(_FT_POS)
     return fixed, np.concatenate(tags).astype(np.uint8), np.asarray(ends, np.int16)
 
