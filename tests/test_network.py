@@ -382,7 +382,7 @@ def test_a_correction_grown_wider_or_with_the_curves_middles_starts_where_it_was
     moves them, and the new units of a wider one get gradients."""
     from dataclasses import replace
     from glyphvec.geometry.curves import segments_from_points
-    from glyphvec.model.network import curve_points, grow_from
+    from glyphvec.model.network import bezier_at, grow_from, previous_curve
     cfg = ModelConfig(widths=(8, 16), blocks=(1, 1), condition="film", embed=16, hidden=32,
                       local=2, local_hidden=16, local_patch=3)
     src = _trained_like(cfg)
@@ -394,7 +394,7 @@ def test_a_correction_grown_wider_or_with_the_curves_middles_starts_where_it_was
         a = src(x, letters)
     s = a["segments"]
     for t in (0.25, 0.5, 0.75):
-        q = curve_points(a["points"], a["next"], t)
+        q = bezier_at(segments_from_points(a["points"], a["next"]), t)
         assert torch.allclose(q, (1 - t) ** 2 * s[:, :, 0] + 2 * t * (1 - t) * s[:, :, 1]
                               + t ** 2 * s[:, :, 2], atol=1e-7)
     assert torch.allclose(segments_from_points(a["points"], a["next"]), s)
@@ -438,7 +438,7 @@ def test_a_correction_grown_wider_or_with_the_curves_middles_starts_where_it_was
         assert torch.allclose(out["points"], before, atol=1e-6)
         own, beside = seen[0][..., 183:255], seen[0][..., 255:327]
         nxt = out["next"]
-        prev = torch.empty_like(nxt).scatter_(1, nxt, torch.arange(nxt.shape[1]).expand_as(nxt))
+        prev = previous_curve(nxt)
         for b in range(3):  # a start point sees the curve before's, a control the one after's
             assert torch.equal(beside[b, 0::2], own[b, 2 * prev[b]])
             assert torch.equal(beside[b, 1::2], own[b, 2 * nxt[b]])

@@ -560,14 +560,9 @@ def previous_curve(nxt):
 ALONG = {0: (), 1: (0.5,), 3: (0.5, 0.25, 0.75)}
 
 
-def curve_points(points, nxt, t: float):
-    """(B, C, 2, 2) start and control point of each curve, (B, C) next curve → (B, C, 2)
-    each quadratic's point at ``t`` (at 1/2: a quarter of each end and half the control)."""
-    return bezier_at(segments_from_points(points, nxt), t)
-
-
 def bezier_at(seg, t: float):
-    """(B, C, 3, 2) quadratics → (B, C, 2) each one's point at ``t``."""
+    """(B, C, 3, 2) quadratics → (B, C, 2) each one's point at ``t`` (at 1/2: a quarter of
+    each end and half the control)."""
     return (1 - t) ** 2 * seg[:, :, 0] + 2 * (1 - t) * t * seg[:, :, 1] + t ** 2 * seg[:, :, 2]
 
 
