@@ -8,6 +8,8 @@ are the refinement target for image inputs, as the font's own outline is for fon
 """
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from glyphvec.constants import RES
@@ -45,7 +47,6 @@ def _spaced(pts: list, min_step: float) -> list[int]:
     """Indices of the vertices kept when each is dropped that lies closer than
     ``min_step`` to the last one kept (the first is kept): one pass over Python floats, as
     a traced picture's contours have thousands of vertices."""
-    import math
     keep, (lx, ly) = [0], pts[0]
     for i, (x, y) in enumerate(pts[1:], 1):
         if math.hypot(x - lx, y - ly) >= min_step:
@@ -77,7 +78,6 @@ def blur_sigma(ink: np.ndarray) -> float:
     steepest edges: a blurred step has a peak slope of 1 / (√(2π) σ) (σ² includes the
     1/12 of a pixel's box filter). On a stroke thinner than the blur the slope is lower,
     so σ comes out too large there; :func:`blur_target` tries smaller ones as well."""
-    import math
     gy, gx = np.gradient(np.asarray(ink, np.float64))
     g = np.hypot(gx, gy)
     edge = g > 0.01
