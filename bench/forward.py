@@ -1,10 +1,13 @@
 """The network's forward pass of model files, alternated (docs/benchmarks.md):
 
     python bench/forward.py MODEL... --font FONT [--rounds 6] [--passes 5] [--threads 1]
+                            [--whole-input]
 
 The font's A–Z rasters are one batch; each round runs every model ``--passes`` times in
 turn, after one warm-up pass each; prints each model's ms per glyph, the median of the
 rounds and their range.  The letter classifier is not run (``classify=False``).
+``--whole-input``: also each model with a local correction as it was computed before its
+first layer was split by what the inputs are sampled for (``GlyphNet.local_reference``).
 """
 from __future__ import annotations
 
@@ -26,6 +29,8 @@ def main() -> None:
     ap.add_argument("--rounds", type=int, default=6)
     ap.add_argument("--passes", type=int, default=5)
     ap.add_argument("--threads", type=int, default=1)
+    ap.add_argument("--whole-input", action="store_true",
+                    help="also each model with the correction's first layer on its whole input")
     args = ap.parse_args()
     import torch
     from glyphvec.errors import GlyphvecError
@@ -35,6 +40,13 @@ def main() -> None:
     torch.set_num_threads(args.threads)
     try:
         models = [load_weights(m).eval() for m in args.models]
+        names = [str(m) for m in args.models]
+        if args.whole_input:
+            for path in args.models:
+                m = load_weights(path).eval()
+                m.local_reference = True
+                models.append(m)
+                names.append(f"{path} (first layer on the whole input)")
         alphabet = models[0].cfg.alphabet
         samples, _ = sample_letters(FontSource(args.font), alphabet)
     except GlyphvecError as e:  # a model or font that cannot be read: one line
@@ -51,7 +63,7 @@ def main() -> None:
                 for _ in range(args.passes):
                     m(x, letters, classify=False)
                 ms[k].append((time.perf_counter() - t0) / args.passes / len(samples) * 1e3)
-    for path, r in zip(args.models, ms):
+    for path, r in zip(names, ms):
         print(f"{path}: median {statistics.median(r):.2f} ms per glyph "
               f"({min(r):.2f}–{max(r):.2f}), {len(samples)} glyphs a batch, "
               f"{args.threads} thread(s)")

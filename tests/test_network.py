@@ -431,6 +431,7 @@ def test_a_correction_grown_wider_or_with_the_curves_middles_starts_where_it_was
     assert grow_from(mo, mm) == ["local_mlp.0.weight: (16, 255) → (16, 327)"]
     mo.eval()
     seen = []
+    mo.local_reference = True  # the first layer on the whole input, as one module call
     mo.local_mlp[0].register_forward_hook(lambda mod, i, o: seen.append(i[0]))
     with torch.no_grad():
         before = mm(x, letters)["points"]
@@ -459,6 +460,56 @@ def test_a_correction_grown_wider_or_with_the_curves_middles_starts_where_it_was
         with pytest.raises(GlyphvecError, match="local_mid"):
             GlyphNet(replace(cfg, **bad))
     assert ModelConfig.from_json(replace(cfg, local_mid=True).to_json()).local_mid == 1
+
+
+@pytest.mark.parametrize("options", [
+    dict(),
+    dict(local_far=3, local_neighbours=True),
+    dict(local_mid=1),
+    dict(local_mid=3, local_mid_other=True),
+    dict(local_mid=3, local_mid_maps=True),
+    dict(local_mid=3, local_mid_other_maps=True),
+    dict(local_far=3, local_neighbours=True, local_mid=3, local_mid_other=True,
+         local_mid_maps=True, local_mid_other_maps=True),  # the shipped correction's
+])
+def test_the_correction_s_first_layer_in_parts_is_the_layer_on_its_whole_input(options):
+    """_local computes the first layer in parts (the samples at each point per point, those
+    along a curve once a curve, the slot's and glyph's once): the same points and the same
+    gradients as the layer on the whole input, for each set of options; and every column
+    of the layer is heard (a weight moved in any one column moves the points)."""
+    from dataclasses import replace
+    from glyphvec.model.network import local_columns, local_layout
+    cfg = ModelConfig(widths=(8, 16), blocks=(1, 1), condition="film", embed=16, hidden=32,
+                      local=2, local_hidden=16, local_patch=3, **options)
+    m = _trained_like(cfg)
+    with torch.no_grad():
+        m.local_mlp[-1].weight.normal_(0, 0.05)
+        m.local_mlp[0].weight.normal_(0, 0.3)
+    D = m.local_mlp[0].weight.shape[1]
+    assert sum(w for _, w in local_layout(cfg)) == D
+    cols = local_columns(cfg)
+    heard = torch.cat([c for c in cols.values()])
+    assert set(heard.tolist()) - {D} == set(range(D))  # each column in some part ...
+    for name in ("point", "slot", "glyph"):  # ... once, but a curve's may sit at D
+        assert D not in cols[name].tolist()
+    m.eval()
+    x, letters = torch.rand(3, 1, 128, 128), torch.tensor([0, 1, 14])
+    got = {}
+    for ref in (False, True):
+        m.local_reference = ref
+        m.zero_grad()
+        out = m(x, letters)
+        (out["points"] - 0.5).square().sum().backward()
+        got[ref] = (out["points"].detach(), m.local_mlp[0].weight.grad.clone(),
+                    m.local_slot.weight.grad.clone(), m.local_glyph.weight.grad.clone())
+    for a, b in zip(got[False], got[True]):
+        assert torch.allclose(a, b, atol=1e-5, rtol=1e-4)
+    assert (got[False][0] - m(x, letters, local=False)["points"]).abs().max() > 1e-3
+    m.local_reference = False
+    with torch.no_grad():  # the last column (of the last part given) is heard in parts
+        before = m(x, letters)["points"]
+        m.local_mlp[0].weight[:, D - 1] += 3.0
+        assert (m(x, letters)["points"] - before).abs().max() > 1e-4
 
 
 def test_a_local_correction_round_trips_through_its_file(tmp_path):

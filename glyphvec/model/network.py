@@ -206,6 +206,8 @@ class GlyphNet(nn.Module):
         #: the first pass held fixed (training sets it: ``freeze_first``): its modules stay
         #: in eval mode and it runs without gradients
         self.frozen_first = False
+        #: the local correction's first layer on its whole input, not in parts (``_local``)
+        self.local_reference = False
         L = len(cfg.alphabet)
         if cfg.pool not in POOLS:
             raise GlyphvecError(f"pool {cfg.pool!r}: one of {', '.join(POOLS)}")
@@ -468,10 +470,17 @@ class GlyphNet(nn.Module):
         its slot and the glyph's fully connected layer.
         The inputs added by the later options come last, so a model grown with them
         (zero weights for the new inputs) starts where its source was.
+
+        The first layer is computed in parts (:func:`local_layout`): the samples at the
+        point for each point, those along a curve once for the curve (both of its points
+        and the points beside it share them), the slot's and the glyph's once. That is
+        the layer on the whole input, summed in another order; ``local_reference = True``
+        computes it on the whole input (the tests compare the two).
         ``out["beneath"]`` keeps the points it started from."""
         B, C = out["points"].shape[:2]
         m0, m1 = m0.float(), m1.float()
-        k, far = self.cfg.local_patch, self.cfg.local_far
+        cfg = self.cfg
+        k, far = cfg.local_patch, cfg.local_far
         R = image.shape[-1]
         if k:  # offsets a pixel apart, in grid_sample's units (2 / R a pixel)
             o = (torch.arange(k, device=image.device, dtype=torch.float32) - (k - 1) / 2) * 2 / R
@@ -479,38 +488,57 @@ class GlyphNet(nn.Module):
             if far:
                 blurred = F.avg_pool2d(image.float(), far, stride=1, padding=far // 2,
                                        count_include_pad=True)
-        if self.cfg.local_neighbours:
+        if cfg.local_neighbours:
             before, after = neighbour_index(out["next"])
-        if self.cfg.local_mid_other or self.cfg.local_mid_other_maps:
-            other = beside_index(out["next"])
-        slot = self.local_slot.weight[None].expand(B, -1, -1)  # (B, 2C, 32)
-        glyph = self.local_glyph(h.float())[:, None].expand(-1, 2 * C, -1)
+        other = beside_index(out["next"]) \
+            if cfg.local_mid_other or cfg.local_mid_other_maps else None
+        slot = self.local_slot.weight  # (2C, 32)
+        glyph = self.local_glyph(h.float())  # (B, 64)
+        first, rest = self.local_mlp[0], self.local_mlp[1:]
+        cols = local_columns(cfg)
+        if not self.local_reference:
+            # the first layer's weight split by what its inputs are sampled for; a column
+            # of zeros (index D) where a curve's sample is not heard by one of the two
+            Wz = F.pad(first.weight, (0, 1))
+            w_point = Wz[:, cols["point"].to(image.device)]
+            if cfg.local_mid:  # (H or 2H, ·): the own curve's rows, then the beside's
+                w_curve = torch.cat([Wz[:, c.to(image.device)]
+                                     for c in (cols["own"], cols["beside"]) if len(c)], 0)
+            n_hidden = first.weight.shape[0]
+            # the same for every round: the bias, the slot's and the glyph's parts
+            fixed = (first.bias + F.linear(slot, Wz[:, cols["slot"].to(image.device)]))[None] \
+                + F.linear(glyph, Wz[:, cols["glyph"].to(image.device)])[:, None]
         logit = torch.logit(out["points"].float().reshape(B, 2 * C, 2).clamp(1e-4, 1 - 1e-4))
-        for _ in range(self.cfg.local):
+        for _ in range(cfg.local):
             pts = torch.sigmoid(logit)
-            feats = _maps_at((m0, m1), pts)
+            at_point = _maps_at((m0, m1), pts)  # (B, 2C, ·) each
             if k:
-                feats.append(_patch_at(image, pts, patch))
-            extra = []
+                at_point.append(_patch_at(image, pts, patch))
             if far:
-                extra.append(_patch_at(blurred, pts, patch * far))
-            if self.cfg.local_neighbours:  # in units of NEIGHBOUR_PX pixels
-                extra += [(_take(pts, before) - pts) * (R / NEIGHBOUR_PX),
-                          (_take(pts, after) - pts) * (R / NEIGHBOUR_PX)]
-            if self.cfg.local_mid:  # sampled once a curve; both its points get the samples
+                at_point.append(_patch_at(blurred, pts, patch * far))
+            if cfg.local_neighbours:  # in units of NEIGHBOUR_PX pixels
+                at_point += [(_take(pts, before) - pts) * (R / NEIGHBOUR_PX),
+                             (_take(pts, after) - pts) * (R / NEIGHBOUR_PX)]
+            along = []  # (B, C, ·) each: sampled once a curve
+            if cfg.local_mid:
                 seg = segments_from_points(pts.view(B, C, 2, 2), out["next"])
-                mids = [bezier_at(seg, t) for t in ALONG[self.cfg.local_mid]]  # (B, C, 2)
-                near = [_patch_at(image, mid, patch) for mid in mids]  # (B, C, k²)
-                extra += [p.repeat_interleave(2, 1) for p in near]
-                if self.cfg.local_mid_other:  # after all of the own curve's (growth)
-                    extra += [_take(p, other) for p in near]
-                if self.cfg.local_mid_maps or self.cfg.local_mid_other_maps:
-                    at = [f for mid in mids for f in _maps_at((m0, m1), mid)]  # (B, C, ·)
-                    if self.cfg.local_mid_maps:  # after the patches (growth)
-                        extra += [f.repeat_interleave(2, 1) for f in at]
-                    if self.cfg.local_mid_other_maps:  # last of all (growth)
-                        extra += [_take(f, other) for f in at]
-            logit = logit + self.local_mlp(torch.cat(feats + [slot, glyph] + extra, -1))
+                mids = [bezier_at(seg, t) for t in ALONG[cfg.local_mid]]  # (B, C, 2)
+                along += [_patch_at(image, mid, patch) for mid in mids]  # (B, C, k²)
+                if cfg.local_mid_maps or cfg.local_mid_other_maps:
+                    along += [f for mid in mids for f in _maps_at((m0, m1), mid)]
+            if self.local_reference:
+                x = _local_input(cfg, at_point, along, other, slot[None].expand(B, -1, -1),
+                                 glyph[:, None].expand(-1, 2 * C, -1))
+                move = self.local_mlp(x)
+            else:
+                y = F.linear(torch.cat(at_point, -1), w_point) + fixed
+                if along:
+                    both = F.linear(torch.cat(along, -1), w_curve)  # (B, C, 2H)
+                    y = y + both[..., :n_hidden].repeat_interleave(2, 1)
+                    if other is not None:
+                        y = y + _take(both[..., n_hidden:], other)
+                move = rest(y)
+            logit = logit + move
         points = torch.sigmoid(logit).view(B, C, 2, 2)
         out["beneath"] = out["points"].detach()  # for training's order loss
         out["points"] = points
@@ -585,6 +613,63 @@ def _take(pts, idx):
     """(B, N, F) points (or anything per point), (B, M) index → (B, M, F) those at the
     index."""
     return torch.gather(pts, 1, idx[..., None].expand(-1, -1, pts.shape[-1]))
+
+
+def local_layout(cfg: ModelConfig) -> list[tuple[str, int]]:
+    """The local correction's first-layer input, in order: (part, width) for each part
+    the options give (the later options' parts last, for growth)."""
+    maps, k, n = cfg.widths[0] + cfg.widths[1], cfg.local_patch, len(ALONG[cfg.local_mid])
+    parts = [("maps", maps), ("patch", k * k), ("slot", 32), ("glyph", 64),
+             ("far", k * k if cfg.local_far else 0),
+             ("neighbours", 4 if cfg.local_neighbours else 0),
+             ("mid_patches", k * k * n), ("mid_patches_beside", k * k * n
+                                          if cfg.local_mid_other else 0),
+             ("mid_maps", maps * n if cfg.local_mid_maps else 0),
+             ("mid_maps_beside", maps * n if cfg.local_mid_other_maps else 0)]
+    return [(name, w) for name, w in parts if w]
+
+
+def local_columns(cfg: ModelConfig) -> dict[str, torch.Tensor]:
+    """Index of the first layer's columns for each kind of input: ``point`` (the samples
+    at the point, in the order ``_local`` concatenates them), ``slot``, ``glyph``, and for
+    the samples along a curve (patches, then maps, as ``_local`` concatenates them)
+    ``own`` and ``beside``: the columns that hear them for the point's own curve and for
+    the curve beside; D (one past the last column) where no column does."""
+    at, D = {}, 0
+    for name, w in local_layout(cfg):
+        at[name] = list(range(D, D + w))
+        D += w
+    n = len(ALONG[cfg.local_mid])
+    k2, maps = cfg.local_patch ** 2, cfg.widths[0] + cfg.widths[1]
+    along_maps = maps * n if cfg.local_mid_maps or cfg.local_mid_other_maps else 0
+
+    def curve(patches, mid_maps):
+        return (at.get(patches) or [D] * (k2 * n)) + (at.get(mid_maps) or [D] * along_maps)
+
+    cols = {"point": at["maps"] + at.get("patch", []) + at.get("far", [])
+            + at.get("neighbours", []),
+            "slot": at["slot"], "glyph": at["glyph"],
+            "own": curve("mid_patches", "mid_maps") if cfg.local_mid else [],
+            "beside": curve("mid_patches_beside", "mid_maps_beside")
+            if cfg.local_mid_other or cfg.local_mid_other_maps else []}
+    return {name: torch.tensor(c, dtype=torch.long) for name, c in cols.items()}
+
+
+def _local_input(cfg, at_point, along, other, slot, glyph):
+    """The local correction's whole first-layer input (B, 2C, D) in :func:`local_layout`'s
+    order, from the samples at each point and those along each curve (``_local``)."""
+    n = len(ALONG[cfg.local_mid])
+    n_point = 1 + 1 + int(bool(cfg.local_patch))  # the two maps and the patch
+    parts = at_point[:n_point] + [slot, glyph] + at_point[n_point:]
+    patches, mid_maps = along[:n], along[n:]
+    parts += [p.repeat_interleave(2, 1) for p in patches]
+    if cfg.local_mid_other:
+        parts += [_take(p, other) for p in patches]
+    if cfg.local_mid_maps:
+        parts += [f.repeat_interleave(2, 1) for f in mid_maps]
+    if cfg.local_mid_other_maps:
+        parts += [_take(f, other) for f in mid_maps]
+    return torch.cat(parts, -1)
 
 
 def n_params(model: nn.Module) -> int:
