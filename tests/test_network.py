@@ -475,8 +475,8 @@ def test_a_correction_grown_wider_or_with_the_curves_middles_starts_where_it_was
 def test_the_correction_s_first_layer_in_parts_is_the_layer_on_its_whole_input(options):
     """_local computes the first layer in parts (the samples at each point per point, those
     along a curve once a curve, the slot's and glyph's once): the same points and the same
-    gradients as the layer on the whole input, for each set of options; and every column
-    of the layer is heard (a weight moved in any one column moves the points)."""
+    gradients as the layer on the whole input, for each set of options; every column of
+    the layer is in a part, and the last one (of the last option's part) is heard."""
     from dataclasses import replace
     from glyphvec.model.network import local_columns, local_layout
     cfg = ModelConfig(widths=(8, 16), blocks=(1, 1), condition="film", embed=16, hidden=32,
@@ -488,6 +488,7 @@ def test_the_correction_s_first_layer_in_parts_is_the_layer_on_its_whole_input(o
     D = m.local_mlp[0].weight.shape[1]
     assert sum(w for _, w in local_layout(cfg)) == D
     cols = local_columns(cfg)
+    assert all(torch.equal(cols[k], m.local_cols[k]) for k in cols)
     heard = torch.cat([c for c in cols.values()])
     assert set(heard.tolist()) - {D} == set(range(D))  # each column in some part ...
     for name in ("point", "slot", "glyph"):  # ... once, but a curve's may sit at D

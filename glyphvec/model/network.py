@@ -294,6 +294,8 @@ class GlyphNet(nn.Module):
                 nn.Linear(cfg.local_hidden, 2))
             nn.init.zeros_(self.local_mlp[-1].weight)
             nn.init.zeros_(self.local_mlp[-1].bias)
+            #: which of the first layer's columns hear what (``_local``; built once)
+            self.local_cols = local_columns(cfg)
         P, N, M = template_tensors(cfg.alphabet, cfg.templates, cfg.max_curves, template_dir)
         if cfg.classifier and cfg.classifier_arch not in CLASSIFIERS:
             raise GlyphvecError(f"classifier {cfg.classifier_arch!r}: one of "
@@ -495,7 +497,7 @@ class GlyphNet(nn.Module):
         slot = self.local_slot.weight  # (2C, 32)
         glyph = self.local_glyph(h.float())  # (B, 64)
         first, rest = self.local_mlp[0], self.local_mlp[1:]
-        cols = local_columns(cfg)
+        cols = self.local_cols
         if not self.local_reference:
             # the first layer's weight split by what its inputs are sampled for; a column
             # of zeros (index D) where a curve's sample is not heard by one of the two
