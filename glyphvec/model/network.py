@@ -282,14 +282,7 @@ class GlyphNet(nn.Module):
             self.local_slot = nn.Embedding(2 * cfg.max_curves, 32)
             self.local_glyph = nn.Linear(cfg.hidden, 64)
             self.local_mlp = nn.Sequential(
-                nn.Linear(cfg.widths[0] + cfg.widths[1] + cfg.local_patch ** 2 + 32 + 64
-                          + (cfg.local_patch ** 2 if cfg.local_far else 0)
-                          + (4 if cfg.local_neighbours else 0)
-                          + cfg.local_patch ** 2 * cfg.local_mid
-                          * (2 if cfg.local_mid_other else 1)
-                          + (cfg.widths[0] + cfg.widths[1]) * cfg.local_mid
-                          * (int(cfg.local_mid_maps) + int(cfg.local_mid_other_maps)),
-                          cfg.local_hidden),
+                nn.Linear(sum(w for _, w in local_layout(cfg)), cfg.local_hidden),
                 nn.ReLU(), nn.Linear(cfg.local_hidden, cfg.local_hidden), nn.ReLU(),
                 nn.Linear(cfg.local_hidden, 2))
             nn.init.zeros_(self.local_mlp[-1].weight)
