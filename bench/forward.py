@@ -12,6 +12,7 @@ first layer was split by what the inputs are sampled for (``GlyphNet.local_refer
 from __future__ import annotations
 
 import argparse
+import copy
 import statistics
 import sys
 import time
@@ -42,8 +43,8 @@ def main() -> None:
         models = [load_weights(m).eval() for m in args.models]
         names = [str(m) for m in args.models]
         if args.whole_input:
-            for path in args.models:
-                m = load_weights(path).eval()
+            for path, model in zip(args.models, list(models)):
+                m = copy.deepcopy(model)
                 m.local_reference = True
                 models.append(m)
                 names.append(f"{path} (first layer on the whole input)")
