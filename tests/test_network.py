@@ -462,23 +462,28 @@ def test_a_correction_grown_wider_or_with_the_curves_middles_starts_where_it_was
     assert ModelConfig.from_json(replace(cfg, local_mid=True).to_json()).local_mid == 1
 
 
-@pytest.mark.parametrize("options", [
-    dict(),
-    dict(local_far=3, local_neighbours=True),
-    dict(local_mid=1),
-    dict(local_mid=3, local_mid_other=True),
-    dict(local_mid=3, local_mid_maps=True),
-    dict(local_mid=3, local_mid_other_maps=True),
-    dict(local_far=3, local_neighbours=True, local_mid=3, local_mid_other=True,
-         local_mid_maps=True, local_mid_other_maps=True),  # the shipped correction's
+# The first layer's width, counted by hand for widths (8, 16) and a 3x3 patch: the two maps
+# at the point (8 + 16 = 24), the patch (9), the slot (32) and the glyph (64) make 129; the
+# far patch adds 9, the neighbours 4; each sample along a curve adds a patch (9) and, with
+# the maps options, the maps (24), for the point's own curve and again for the one beside.
+@pytest.mark.parametrize("options,width", [
+    (dict(), 129),
+    (dict(local_far=3, local_neighbours=True), 129 + 9 + 4),
+    (dict(local_mid=1), 129 + 9),
+    (dict(local_mid=3, local_mid_other=True), 129 + 27 + 27),
+    (dict(local_mid=3, local_mid_maps=True), 129 + 27 + 72),
+    (dict(local_mid=3, local_mid_other_maps=True), 129 + 27 + 72),
+    (dict(local_far=3, local_neighbours=True, local_mid=3, local_mid_other=True,
+          local_mid_maps=True, local_mid_other_maps=True),  # the shipped correction's
+     129 + 9 + 4 + 27 + 27 + 72 + 72),
 ])
-def test_the_correction_s_first_layer_in_parts_is_the_layer_on_its_whole_input(options):
+def test_the_correction_s_first_layer_in_parts_is_the_layer_on_its_whole_input(options, width):
     """_local computes the first layer in parts (the samples at each point per point, those
     along a curve once a curve, the slot's and glyph's once): the same points and the same
     gradients as the layer on the whole input, for each set of options; every column of
     the layer is in a part, and the last one (of the last option's part) is heard."""
     from dataclasses import replace
-    from glyphvec.model.network import local_columns, local_layout
+    from glyphvec.model.network import local_columns
     cfg = ModelConfig(widths=(8, 16), blocks=(1, 1), condition="film", embed=16, hidden=32,
                       local=2, local_hidden=16, local_patch=3, **options)
     m = _trained_like(cfg)
@@ -486,7 +491,7 @@ def test_the_correction_s_first_layer_in_parts_is_the_layer_on_its_whole_input(o
         m.local_mlp[-1].weight.normal_(0, 0.05)
         m.local_mlp[0].weight.normal_(0, 0.3)
     D = m.local_mlp[0].weight.shape[1]
-    assert sum(w for _, w in local_layout(cfg)) == D
+    assert D == width
     cols = local_columns(cfg)
     assert all(torch.equal(cols[k], m.local_cols[k]) for k in cols)
     heard = torch.cat([c for c in cols.values()])
