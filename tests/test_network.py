@@ -539,3 +539,28 @@ def test_a_local_correction_round_trips_through_its_file(tmp_path):
         got = pred.predict([x[0, 0].numpy()], ["A"], local=local)[0]["points"]
         assert np.abs(got - want[0]).max() < 1e-6
     assert np.abs(pred.predict([x[0, 0].numpy()], ["A"])[0]["points"] - got).max() > 1e-3
+
+
+def test_the_same_weights_and_metadata_give_the_same_bytes(tmp_path):
+    """safetensors writes its metadata in a random order from one save to the next; the
+    weights file is made canonical so the model card's SHA-256 can be reproduced."""
+    from safetensors import safe_open
+    from safetensors.torch import load_file
+    from glyphvec.model.network import weights_bytes
+    torch.manual_seed(0)
+    m = GlyphNet(ModelConfig(widths=(8, 16), blocks=(1, 1), classifier=False))
+    extra = {"step": "7", "train": {"lr": 1e-4}, "combined_from": {"a": "b"}, "z": "last"}
+    blobs = {weights_bytes(m, extra) for _ in range(8)}
+    assert len(blobs) == 1
+    blob = blobs.pop()
+    n = int.from_bytes(blob[:8], "little")
+    assert (8 + n) % 8 == 0 and blob[8:9] == b"{"
+    p = tmp_path / "m.safetensors"
+    p.write_bytes(blob)
+    with safe_open(str(p), framework="pt") as f:
+        meta = f.metadata()
+    assert meta["step"] == "7" and meta["z"] == "last" and "config" in meta
+    state = load_file(str(p))
+    assert state.keys() == m.state_dict().keys()
+    assert all(torch.equal(state[k], v) for k, v in m.state_dict().items())
+    assert load_weights(p).cfg == m.cfg

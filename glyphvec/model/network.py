@@ -685,7 +685,24 @@ def weights_bytes(model: GlyphNet, extra: dict | None = None, half: bool = False
     if half:
         state = {k: v.half() if v.is_floating_point() and v.dim() >= 2
                  and not k.startswith("tpl_") else v for k, v in state.items()}
-    return save(state, metadata=meta)
+    return _canonical_header(save(state, metadata=meta))
+
+
+def _canonical_header(blob: bytes) -> bytes:
+    """The same safetensors file with its header's metadata keys sorted, so that the same
+    weights and metadata always give the same bytes (and the model card's SHA-256 can be
+    reproduced): safetensors 0.8 writes ``__metadata__`` in a random order from one save to
+    the next (safetensors/safetensors#584, open). The tensor entries (in the order of
+    their data), their offsets and the data are kept as they are; the header is padded
+    with spaces to a multiple of 8 bytes, as safetensors pads it."""
+    n = int.from_bytes(blob[:8], "little")
+    header = json.loads(blob[8:8 + n])
+    meta = header.pop("__metadata__", None)
+    out = {"__metadata__": dict(sorted(meta.items()))} if meta is not None else {}
+    out.update(sorted(header.items(), key=lambda kv: kv[1]["data_offsets"]))
+    text = json.dumps(out, separators=(",", ":"), ensure_ascii=False).encode()
+    text += b" " * (-len(text) % 8)
+    return len(text).to_bytes(8, "little") + text + blob[8 + n:]
 
 
 def save_weights(model: GlyphNet, path, extra: dict | None = None, half: bool = False) -> None:
