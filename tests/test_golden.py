@@ -81,7 +81,9 @@ def produce(work: Path) -> dict[str, str]:
 #: and AVX-512 machines (with the step-50,000 model, 35 of the 38 files made on an AVX-512
 #: machine came out the same on an AVX2 one; these three did not; where in repair's float
 #: arithmetic they part is not traced). Their digests are kept per torch CPU capability
-#: ("<digest>  <path>  cpu=AVX2").
+#: ("<digest>  <path>  cpu=AVX2"). With the model of 16adcbb (local-v9), an AVX-512 machine
+#: gave the AVX2 machine's bytes for all three (twenty-first session of issue 19), while
+#: bench/repair.py still parts on them (docs/repair.md).
 CPU_DEPENDENT = ("repair/",)
 
 
