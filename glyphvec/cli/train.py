@@ -1,4 +1,4 @@
-"""Training commands: ``train``, ``train-classifier``, ``model combine``."""
+"""Training commands: ``train``, ``train-classifier``, ``model combine``, ``model average``."""
 from __future__ import annotations
 
 import json
@@ -333,3 +333,28 @@ def model_combine(predictor, classifier, out, force, half):
                  half=half)
     log(f"wrote {out}: predictor of {predictor.name}, classifier "
         f"({m.cfg.classifier_arch}) of {classifier.name}" + (", fp16 weights" if half else ""))
+
+
+@model.command("average")
+@click.argument("models", nargs=-1, required=True, type=click.Path(path_type=Path))
+@click.option("-o", "--output", "out", required=True, type=click.Path(path_type=Path))
+@click.option("--force", is_flag=True, help="Overwrite OUT.")
+@handle_errors
+def model_average(models, out, force):
+    """One model file whose weights are the mean of MODELS' (two or more files of one
+    design, e.g. runs continued from the same file)."""
+    from glyphvec.errors import GlyphvecError
+    from glyphvec.model.network import average, design_difference, load_weights, save_weights
+    from glyphvec.files import sha256_file as _sha256
+    if out.exists() and not force:
+        raise GlyphvecError("exists; pass --force to overwrite", out)
+    if len(models) < 2:
+        raise GlyphvecError("averaging needs two models or more", models[0])
+    loaded = [load_weights(p) for p in models]
+    for p, m in zip(models[1:], loaded[1:]):
+        diff = design_difference(loaded[0], m)
+        if diff:
+            raise GlyphvecError(f"differs in design from {models[0].name} ({diff})", p)
+    save_weights(average(loaded), out, {"averaged_from": [
+        {"model": p.name, "sha256": _sha256(p)} for p in models]})
+    log(f"wrote {out}: the mean of {len(models)} models")

@@ -830,6 +830,36 @@ def grow_from(model: GlyphNet, source: GlyphNet) -> list[str]:
     return notes
 
 
+def design_difference(a, b) -> str:
+    """The config fields in which two GlyphNets differ, comma-separated ('' when none)."""
+    da, db = asdict(a.cfg), asdict(b.cfg)
+    return ", ".join(sorted(k for k in da.keys() | db.keys() if da.get(k) != db.get(k)))
+
+
+def average(models):
+    """A model whose every floating-point tensor is the mean of ``models``' (GlyphNet, all
+    of one design: the same config); integer buffers (batch-norm counters) are the first
+    model's. Meant for runs continued from one file, whose weights stay close
+    (docs/training.md, twenty-first session)."""
+    if len(models) < 2:
+        raise GlyphvecError("averaging needs two models or more")
+    first = models[0]
+    for m in models[1:]:
+        diff = design_difference(first, m)
+        if diff:
+            raise GlyphvecError(f"the models differ in design ({diff})")
+    states = [m.state_dict() for m in models]
+    mean = {}
+    for k, v in states[0].items():
+        if v.is_floating_point():
+            mean[k] = torch.stack([s[k].double() for s in states]).mean(0).to(v.dtype)
+        else:
+            mean[k] = v.clone()
+    out = GlyphNet(first.cfg)
+    out.load_state_dict(mean)
+    return out.eval()
+
+
 def combine(predictor, classifier):
     """A model with the predictor (encoder, heads, templates) of ``predictor`` and the
     letter classifier of ``classifier`` (both GlyphNet); they must share alphabet and
