@@ -344,17 +344,11 @@ def model_average(models, out, force):
     """One model file whose weights are the mean of MODELS' (two or more files of one
     design, e.g. runs continued from the same file)."""
     from glyphvec.errors import GlyphvecError
-    from glyphvec.model.network import average, design_difference, load_weights, save_weights
+    from glyphvec.model.network import average, load_weights, save_weights
     from glyphvec.files import sha256_file as _sha256
     if out.exists() and not force:
         raise GlyphvecError("exists; pass --force to overwrite", out)
-    if len(models) < 2:
-        raise GlyphvecError("averaging needs two models or more", models[0])
-    loaded = [load_weights(p) for p in models]
-    for p, m in zip(models[1:], loaded[1:]):
-        diff = design_difference(loaded[0], m)
-        if diff:
-            raise GlyphvecError(f"differs in design from {models[0].name} ({diff})", p)
-    save_weights(average(loaded), out, {"averaged_from": [
+    mean = average([load_weights(p) for p in models], models)
+    save_weights(mean, out, {"averaged_from": [
         {"model": p.name, "sha256": _sha256(p)} for p in models]})
     log(f"wrote {out}: the mean of {len(models)} models")

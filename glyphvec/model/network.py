@@ -836,18 +836,21 @@ def design_difference(a, b) -> str:
     return ", ".join(sorted(k for k in da.keys() | db.keys() if da.get(k) != db.get(k)))
 
 
-def average(models):
+def average(models, paths=None):
     """A model whose every floating-point tensor is the mean of ``models``' (GlyphNet, all
     of one design: the same config); integer buffers (batch-norm counters) are the first
     model's. Meant for runs continued from one file, whose weights stay close
-    (docs/training.md, twenty-first session)."""
+    (docs/training.md, twenty-first session). ``paths``, the models' files, name the file
+    at fault in an error."""
+    paths = list(paths) if paths else [None] * len(models)
     if len(models) < 2:
-        raise GlyphvecError("averaging needs two models or more")
+        raise GlyphvecError("averaging needs two models or more", paths[0] if paths else None)
     first = models[0]
-    for m in models[1:]:
+    for m, p in zip(models[1:], paths[1:]):
         diff = design_difference(first, m)
         if diff:
-            raise GlyphvecError(f"the models differ in design ({diff})")
+            since = f" from {paths[0].name}" if paths[0] is not None else ""
+            raise GlyphvecError(f"differs in design{since} ({diff})", p)
     states = [m.state_dict() for m in models]
     mean = {}
     for k, v in states[0].items():
