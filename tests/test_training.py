@@ -362,6 +362,22 @@ def test_auto_precision_follows_the_machine(monkeypatch):
         training.resolved_precision("fp16", cpu)
 
 
+def test_a_run_says_how_much_of_the_data_it_draws(tiny_data, tmp_path):
+    """A run from step 0 says how many glyphs its steps draw and in which seed's order (a
+    run from --init starts that order again); a resumed run counts only the steps left."""
+    from glyphvec.model.dataset import GlyphData
+    n = len(GlyphData(Path(tiny_data), "train"))
+    r = _train(tiny_data, tmp_path / "a", 3, "--seed", 5)
+    assert r.exit_code == 0, r.output
+    epochs = 3 * 4 / n
+    assert f"steps 0 to 3 draw 12 glyphs, {epochs:.2f} epochs, in --seed 5's order" in r.output
+    assert ("from its start" in r.output) == (epochs < 1)
+    r = _train(tiny_data, tmp_path / "a", 5, "--resume")
+    assert r.exit_code == 0, r.output
+    assert f"steps 3 to 5 draw 8 glyphs, {8 / n:.2f} epochs, in --seed 5's order" in r.output
+    assert "from its start" not in r.output
+
+
 def test_auto_precision_is_kept_as_asked_and_said(tiny_data, tmp_path, monkeypatch):
     """config.json keeps "auto" (a resumed run follows the machine it lands on); the run
     says what it resolved to, and warns of bf16 asked for on a CPU without AMX."""
