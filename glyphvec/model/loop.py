@@ -30,13 +30,6 @@ def mix_seed(seed: int, k: int) -> int:
     return seed * SEED_STRIDE + k
 
 
-def drawn(n: int, batch: int, world: int, steps: int) -> tuple[int, float]:
-    """Glyphs that ``steps`` more steps draw over ``world`` processes of ``batch``, and
-    that as epochs of ``n`` (docs/training.md: a run's draws)."""
-    g = max(steps, 0) * batch * world
-    return g, (g / n if n else 0.0)
-
-
 class Sampler:
     """Deterministic batches of indices into N items: epoch e uses permutation(seed, e)
     (this process's share of it under DDP); the position is (epoch, pos)."""

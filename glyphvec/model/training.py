@@ -30,7 +30,7 @@ from glyphvec.geometry.frame import pixel_grid
 from glyphvec.errors import GlyphvecError
 from glyphvec.files import atomic_write_text
 from glyphvec.model.checkpoint import prepare_run_dir, save_checkpoint, start_or_resume
-from glyphvec.model.loop import Sampler, Schedule, drawn, mix_seed, run_loop
+from glyphvec.model.loop import Sampler, Schedule, mix_seed, run_loop
 from glyphvec.model.network import GlyphNet, ModelConfig, n_params, pick_device
 
 
@@ -360,8 +360,9 @@ def train(cfg: TrainConfig, resume: bool = False, progress: bool = True) -> dict
         print(f"glyphvec train: {len(data)} train / {len(val)} val glyphs, "
               f"{n_params(model)} parameters, device {device}, world {world}, "
               f"from step {step}", file=sys.stderr, flush=True)
-        g, epochs = drawn(len(data), cfg.batch, world, cfg.steps - step)
+        g = max(cfg.steps - step, 0) * cfg.batch * world  # over all processes
         if g:  # a run from step 0 (--init too) starts its seed's order at its beginning
+            epochs = g / len(data)
             print(f"glyphvec train: steps {step} to {cfg.steps} draw {g:,} glyphs, "
                   f"{epochs:.2f} epochs, in --seed {cfg.seed}'s order"
                   + (" from its start (another --seed draws other glyphs first)"
