@@ -61,11 +61,12 @@ class Explorer:
 
     def shown(self, points, ch: str) -> list:
         """A glyph's points as the page draws them: a curve of the network's that doubles
-        back on itself made straight (:func:`glyphvec.geometry.fitting.straighten_folds`,
-        as ``vectorize --no-refine`` writes it), so that no glyph starts folded."""
+        back on itself made straight, a small loop cut out and a hook straightened
+        (:func:`glyphvec.geometry.fitting.untangled`, as ``eval --no-refine`` scores it),
+        so that no glyph starts folded."""
         from glyphvec.geometry.curves import CurveSet
-        from glyphvec.geometry.fitting import straighten_folds
-        cs = straighten_folds(CurveSet(np.asarray(points, np.float64).reshape(-1, 2, 2),
+        from glyphvec.geometry.fitting import untangled
+        cs = untangled(CurveSet(np.asarray(points, np.float64).reshape(-1, 2, 2),
                                        self.pred.topologies[ch]))
         return cs.points.reshape(-1, 2).round(6).tolist()
 

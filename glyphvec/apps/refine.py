@@ -447,10 +447,12 @@ def refined(curves, targets, steps: int | None, max_error: float | None = None,
     still fold or cross (:mod:`glyphvec.geometry.structure`) is fitted to its target by
     correspondence, without the polish (:func:`refine_clean` with no steps), so that what
     is written is clean.  ``network_only``: not even that (the network's one-pass figure,
-    ``glyphvec eval --no-refine``)."""
+    ``glyphvec eval --no-refine``), but the small loops and hooks that remain taken out
+    (:func:`glyphvec.geometry.fitting.untangled`)."""
     steps = POLISH_STEPS if steps is None else steps
     if steps <= 0 and not max_error:
-        from glyphvec.geometry.fitting import straighten_folds
-        out = [straighten_folds(cs) for cs in curves]
-        return out if network_only else fit_unclean(out, targets, max_curves)
+        from glyphvec.geometry.fitting import straighten_folds, untangled
+        if network_only:
+            return [untangled(cs) for cs in curves]
+        return fit_unclean([straighten_folds(cs) for cs in curves], targets, max_curves)
     return refine_clean(curves, targets, steps, max_error, max_curves)

@@ -31,7 +31,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from glyphvec.constants import RES
-from glyphvec.geometry.curves import CurveSet, Topology
+from glyphvec.geometry.curves import CurveSet, Topology, segments_from_points
 
 #: a turn of the contour's tangent above this (degrees) is a corner
 CORNER_DEG = 30.0
@@ -581,3 +581,58 @@ def straighten_folds(cs: CurveSet) -> CurveSet:
     pts[bad, 1] = 0.5 * (seg[bad, 0] + seg[bad, 2])
     return CurveSet(pts, cs.topology, cs.strokes, cs.transform, cs.character, cs.template,
                     cs.origin)
+
+
+def untangled(cs: CurveSet) -> CurveSet:
+    """:func:`straighten_folds`, then, on a contour that still crosses itself or turns back
+    at a point, each small loop cut out at its crossing and each hook that turns back
+    along its neighbour made straight (:mod:`glyphvec.geometry.untangle`), kept where the
+    glyph has fewer problems for it: the network's own curves where there is no outline to
+    fit a folded glyph to (``eval --no-refine``'s figure, ``explore``).  Where there is
+    one (``vectorize --no-refine``, ``repair``), a glyph that still folds after
+    :func:`straighten_folds` is fitted to it instead, which is closer.  Topology and order
+    are kept; a glyph with nothing to take out is returned as it is."""
+    return _untangled(straighten_folds(cs))
+
+
+def _untangled(cs: CurveSet) -> CurveSet:
+    """:func:`untangled`'s second part: small loops cut, hooks straightened, on the
+    contours that need it, where that leaves the glyph fewer problems."""
+    import shapely
+    from glyphvec.geometry import untangle
+    from glyphvec.geometry.structure import FLATTEN, _ring, cusps, doubled_back, problems
+    seg = cs.segments
+    nxt = cs.topology.next_index()
+    prev = np.empty_like(nxt)
+    prev[nxt] = np.arange(len(nxt))
+    loop = cs.topology.loop_of()
+    # which contours turn back at a point or cross themselves: all of the glyph's at once
+    turned = np.bincount(loop[cusps(seg, prev)], minlength=cs.topology.n_loops) > 0
+    rings = shapely.linearrings(_ring(seg), indices=np.repeat(loop, FLATTEN))
+    simple = shapely.is_simple(rings)
+    if not (turned | ~simple).any():
+        return cs
+    pts, base = cs.points.copy(), 0
+    for li, n in enumerate(cs.topology.loop_sizes):
+        sl = slice(base, base + n)
+        base += n
+        if not turned[li] and simple[li]:
+            continue
+        local = (np.arange(n) + 1) % n
+        own = seg[sl]
+        cut = untangle.cut_loops(own)
+        if cut is not None:
+            own = segments_from_points(cut, local)
+            back = doubled_back(own)  # a piece of a hook can run back along its chord
+            cut[back, 1] = 0.5 * (own[back, 0] + own[back, 2])
+            own = segments_from_points(cut, local)
+        hooked = untangle.straighten_hooks(own)
+        if hooked is not None:
+            cut = hooked
+        if cut is not None:
+            pts[sl] = cut
+    if np.array_equal(pts, cs.points):
+        return cs
+    out = CurveSet(pts, cs.topology, cs.strokes, cs.transform, cs.character, cs.template,
+                   cs.origin)
+    return out if len(problems(out.outline())) < len(problems(cs.outline())) else cs

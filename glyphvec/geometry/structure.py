@@ -53,13 +53,14 @@ def doubled_back(seg: np.ndarray) -> np.ndarray:
 CUSP_DEG = 175.0
 
 
-def cusps(seg: np.ndarray) -> np.ndarray:
+def cusps(seg: np.ndarray, prev: np.ndarray | None = None) -> np.ndarray:
     """(N, 3, 2) closed chain → (N,) bool: the outline turns back at the start of curve k
-    (the end tangent of curve k-1 against the start tangent of curve k)."""
+    (the end tangent of curve k-1 against the start tangent of curve k).  ``prev``: for
+    the curves of several contours at once, the index of the curve before each."""
     a, b, c = seg[:, 0], seg[:, 1], seg[:, 2]
     t_out = np.where((np.abs(b - a).sum(1) > 1e-12)[:, None], b - a, c - a)
     t_in = np.where((np.abs(c - b).sum(1) > 1e-12)[:, None], c - b, c - a)
-    t_in = np.roll(t_in, 1, 0)
+    t_in = np.roll(t_in, 1, 0) if prev is None else t_in[prev]
     n = np.linalg.norm(t_in, axis=1) * np.linalg.norm(t_out, axis=1)
     cos = (t_in * t_out).sum(1) / np.maximum(n, 1e-300)
     return (n > 1e-24) & (cos < np.cos(np.radians(CUSP_DEG)))

@@ -1,0 +1,168 @@
+"""Small folds of a contour taken out: what the network's own curves need where a contour
+crosses itself in a small loop or turns back on itself at a point (:mod:`glyphvec.geometry.
+structure`'s "folds or crosses itself" and "doubles back over a neighbour").
+
+Where points of a letter lie close together (a Q's tail where it meets the bowl, a G's
+spur) the network can place two of them a pixel out of order: the contour runs past the
+place and comes back, a loop of a few pixels whose winding is the wrong way round, or a
+hook whose end turns back along the next curve.  A filled render hardly shows either; a
+font editor shows a contour that crosses itself.
+
+A loop is cut out at its crossing: the curve that enters it is kept up to the crossing,
+the curve that leaves it from there, each an exact piece of the quadratic it was (de
+Casteljau), so the outline is the one drawn less the loop, with a corner on a point where
+the two meet.  The contour keeps its number of curves and its order (curves the loop held
+become pieces of its neighbours), so correspondence with the template survives: index,
+interpolation and exploration still compare curve k with curve k.  Only a loop whose
+length is at most ``MAX_LOOP_PX`` is cut; a long crossing (two arms of a K laid over each
+other) is a wrong shape, not a fold, and stays for the checks to report.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from glyphvec.constants import RES
+
+#: the longest loop cut out (its length along the contour, pixels at 128²)
+MAX_LOOP_PX = 16.0
+#: samples per curve when looking for crossings (structure's flattening)
+FLATTEN = 16
+#: at most this many loops cut from one contour
+MAX_CUTS = 4
+
+
+def _at(seg, t):
+    a, b, c = seg
+    return (1 - t) ** 2 * a + 2 * (1 - t) * t * b + t * t * c
+
+
+def _tangent(seg, t):
+    a, b, c = seg
+    return 2 * (1 - t) * (b - a) + 2 * t * (c - b)
+
+
+def piece(seg: np.ndarray, t0: float, t1: float) -> np.ndarray:
+    """(3, 2) quadratic → (3, 2) the same curve between parameters ``t0`` and ``t1``
+    (exact: its control is where the tangents at the two ends meet)."""
+    p0 = _at(seg, t0)
+    return np.array([p0, p0 + 0.5 * (t1 - t0) * _tangent(seg, t0), _at(seg, t1)])
+
+
+def _flattened(seg: np.ndarray, k: int = FLATTEN) -> np.ndarray:
+    t = (np.arange(k) / k)[None, :, None]
+    a, b, c = seg[:, None, 0], seg[:, None, 1], seg[:, None, 2]
+    return ((1 - t) ** 2 * a + 2 * (1 - t) * t * b + t ** 2 * c).reshape(-1, 2)
+
+
+def crossings(seg: np.ndarray, k: int = FLATTEN) -> list[tuple[float, float]]:
+    """(n, 3, 2) closed chain → where its flattening crosses itself: pairs (u1, u2),
+    u1 < u2, of positions along the contour in curves (curve index + t)."""
+    P = _flattened(seg, k)
+    N = len(P)
+    d = np.roll(P, -1, 0) - P
+    i, j = np.triu_indices(N, 2)
+    keep = ~((i == 0) & (j == N - 1))  # the closing edge meets the first
+    i, j = i[keep], j[keep]
+    r, s, w = d[i], d[j], P[j] - P[i]
+    den = r[:, 0] * s[:, 1] - r[:, 1] * s[:, 0]
+    ok = np.abs(den) > 1e-18
+    den = np.where(ok, den, 1.0)
+    x = (w[:, 0] * s[:, 1] - w[:, 1] * s[:, 0]) / den
+    y = (w[:, 0] * r[:, 1] - w[:, 1] * r[:, 0]) / den
+    hit = np.nonzero(ok & (x >= 0) & (x < 1) & (y >= 0) & (y < 1))[0]
+    return [((i[h] + x[h]) / k, (j[h] + y[h]) / k) for h in hit]
+
+
+def _length(seg: np.ndarray, u1: float, u2: float, k: int = FLATTEN) -> float:
+    """Length of the contour from position ``u1`` forward to ``u2`` (> u1), flattened."""
+    P = _flattened(seg, k)
+    idx = np.arange(int(np.floor(u1 * k)), int(np.floor(u2 * k)) + 2) % len(P)
+    return float(np.linalg.norm(np.diff(P[idx], axis=0), axis=1).sum())
+
+
+def _exact(seg: np.ndarray, u1: float, u2: float) -> tuple[float, float]:
+    """The crossing of the flattening made the curves' own (Newton, each position held
+    in its curve)."""
+    n = len(seg)
+    lo1, lo2 = np.floor(u1), np.floor(u2)
+    for _ in range(8):
+        s1, s2 = seg[int(lo1) % n], seg[int(lo2) % n]
+        t1, t2 = u1 - lo1, u2 - lo2
+        f = _at(s1, t1) - _at(s2, t2)
+        J = np.stack([_tangent(s1, t1), -_tangent(s2, t2)], 1)
+        if abs(np.linalg.det(J)) < 1e-18:
+            break
+        du = np.linalg.solve(J, -f)
+        u1 = float(np.clip(u1 + du[0], lo1, lo1 + 1 - 1e-9))
+        u2 = float(np.clip(u2 + du[1], lo2, lo2 + 1 - 1e-9))
+    return u1, u2
+
+
+def _cut(seg: np.ndarray, u1: float, u2: float) -> np.ndarray | None:
+    """The contour's (n, 2, 2) start and control points with the part from ``u1`` forward
+    to ``u2`` cut out, or None where both lie on one curve.  The curves from the one at
+    ``u1`` to the one at ``u2`` are refilled with the two pieces that stay, each split in
+    parameter into as many curves as its share of their length."""
+    n = len(seg)
+    i, j = int(np.floor(u1)) % n, int(np.floor(u2)) % n
+    m = (j - i) % n
+    if m == 0:
+        return None
+    A = piece(seg[i], 0.0, u1 - np.floor(u1))
+    B = piece(seg[j], u2 - np.floor(u2), 1.0)
+    A[2] = B[0] = 0.5 * (A[2] + B[0])
+    la, lb = (float(np.linalg.norm(p[2] - p[0])) + 1e-12 for p in (A, B))
+    na = int(np.clip(round((m + 1) * la / (la + lb)), 1, m))
+    out = seg[:, :2].copy()
+    q = i
+    for p, cnt in ((A, na), (B, m + 1 - na)):
+        for r in range(cnt):
+            out[q % n] = piece(p, r / cnt, (r + 1) / cnt)[:2]
+            q += 1
+    return out
+
+
+def cut_loops(seg: np.ndarray, max_px: float = MAX_LOOP_PX, res: int = RES
+              ) -> np.ndarray | None:
+    """(n, 3, 2) closed chain → its (n, 2, 2) points with each loop of at most ``max_px``
+    cut out at its crossing (the outermost first, so loops within it go with it), or
+    None where there is none."""
+    from glyphvec.geometry.curves import segments_from_points
+    n = len(seg)
+    nxt = (np.arange(n) + 1) % n
+    pts, cut = seg[:, :2].copy(), False
+    for _ in range(MAX_CUTS):
+        s = segments_from_points(pts, nxt)
+        best = None
+        for u1, u2 in crossings(s):
+            fwd, back = _length(s, u1, u2), _length(s, u2, u1 + n)
+            size, a, b = (fwd, u1, u2) if fwd <= back else (back, u2, u1 + n)
+            if size * res <= max_px and (best is None or size > best[0]):
+                best = (size, a, b)
+        if best is None:
+            break
+        new = _cut(s, *_exact(s, best[1], best[2]))
+        if new is None:
+            break
+        pts, cut = new, True
+    return pts if cut else None
+
+
+def straighten_hooks(seg: np.ndarray) -> np.ndarray | None:
+    """(n, 3, 2) closed chain → its (n, 2, 2) points with, at each point where the outline
+    turns back on itself (:func:`glyphvec.geometry.structure.cusps`), the curve whose end
+    (or start) runs back along its chord there made straight; None where there is none."""
+    from glyphvec.geometry.structure import cusps
+    at = np.nonzero(cusps(seg))[0]
+    if not len(at):
+        return None
+    pts = seg[:, :2].copy()
+    n = len(seg)
+    for k in at:
+        for c, end in (((k - 1) % n, True), (k, False)):
+            a, b, e = seg[c]
+            ch = e - a
+            runs_back = ((e - b) @ ch if end else (b - a) @ ch) < 0
+            if runs_back:
+                pts[c, 1] = 0.5 * (a + e)
+    return pts

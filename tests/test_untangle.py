@@ -1,0 +1,132 @@
+"""Small folds taken out of the network's own curves (glyphvec/geometry/untangle.py, through
+fitting.untangled): a small loop is cut at its crossing and a hook straightened, the
+contour keeps its curves and its order, the rest of the outline stays where it was, and a
+large crossing (a wrong shape, not a fold) is left for the checks to report.  Where there
+is an outline to fit a folded glyph to (``vectorize --no-refine``) the fit is kept."""
+from __future__ import annotations
+
+import numpy as np
+
+from glyphvec.apps.refine import refined
+from glyphvec.geometry.curves import CurveSet, Topology
+from glyphvec.geometry.metrics import chamfer_px
+from glyphvec.geometry.fitting import untangled
+from glyphvec.geometry.structure import cusps, problems
+from glyphvec.geometry.untangle import MAX_LOOP_PX, crossings, piece
+
+
+def _straight(points):
+    """A closed chain of straight quadratics through ``points`` (canvas units), as a
+    CurveSet's (n, 2, 2) start and control points."""
+    p = np.asarray(points, float)
+    return np.stack([p, 0.5 * (p + np.roll(p, -1, 0))], 1)
+
+
+def _cs(*contours):
+    return CurveSet(np.concatenate(contours), Topology(tuple(len(c) for c in contours)))
+
+
+#: a box whose right edge makes a small loop (about 9 px long at 128²) before it goes on up
+LOOPED = [(0.2, 0.2), (0.8, 0.2), (0.79, 0.48), (0.82, 0.52), (0.82, 0.49), (0.79, 0.53),
+          (0.8, 0.8), (0.2, 0.8)]
+
+
+def test_a_small_loop_is_cut_at_its_crossing_and_the_rest_stays():
+    cs = _cs(_straight(LOOPED))
+    assert "contour 0 folds or crosses itself" in problems(cs.outline())
+    out = untangled(cs)
+    assert problems(out.outline()) == []
+    assert out.topology == cs.topology and len(out.points) == len(cs.points)
+    # the box's corners and the curves away from the loop are where they were
+    for k in (0, 1, 6, 7):
+        np.testing.assert_array_equal(out.points[k], cs.points[k])
+    # the loop's crossing, about (0.808, 0.505), is now an on-curve point
+    on = out.points[:, 0]
+    assert np.linalg.norm(on - [0.80875, 0.505], axis=1).min() < 1e-6
+    # what stays of the two edges the loop joined: each new point lies on one of them
+    x = np.array([0.80875, 0.505])
+    for q in on[2:6]:
+        assert min(_off(q, np.array([0.79, 0.48]), x), _off(q, x, np.array([0.79, 0.53]))) < 1e-9
+
+
+def _off(q, a, b):
+    """Distance of ``q`` from the segment a–b."""
+    t = np.clip((q - a) @ (b - a) / ((b - a) @ (b - a)), 0, 1)
+    return float(np.linalg.norm(a + t * (b - a) - q))
+
+
+def test_a_loop_in_one_contour_leaves_the_others_alone():
+    inner = _straight([(0.4, 0.4), (0.4, 0.6), (0.6, 0.6), (0.6, 0.4)])
+    cs = _cs(_straight(LOOPED), inner)
+    out = untangled(cs)
+    assert problems(out.outline()) == []
+    np.testing.assert_array_equal(out.points[8:], cs.points[8:])
+
+
+def test_a_hook_that_turns_back_along_the_next_curve_is_made_straight():
+    # a Q's tail where it meets the bowl, as the network drew it for one held-out face
+    q = np.array([[56.85, 92.87, 69.86, 94.95], [71.34, 94.79, 77.00, 100.90],
+                  [75.40, 98.21, 78.69, 104.00], [84.26, 113.50, 93.79, 117.13],
+                  [92.03, 108.76, 80, 80], [70, 60, 60, 75]]).reshape(-1, 2, 2) / 128
+    cs = _cs(q)
+    assert problems(cs.outline()) == ["contour 0: doubles back over a neighbour at point 2"]
+    assert crossings(cs.segments) == []
+    out = untangled(cs)
+    assert problems(out.outline()) == []
+    np.testing.assert_array_equal(out.points[:, 0], cs.points[:, 0])  # no point moved
+    seg = out.segments[1]
+    np.testing.assert_allclose(seg[1], 0.5 * (seg[0] + seg[2]))  # the hook is straight
+    changed = np.nonzero(np.any(out.points != cs.points, axis=(1, 2)))[0]
+    assert changed.tolist() == [1]
+
+
+def test_a_long_crossing_is_a_wrong_shape_and_is_left_as_it_is():
+    # a figure of eight: the two halves cross in the middle, each far longer than a fold
+    eight = _cs(_straight([(0.2, 0.2), (0.8, 0.8), (0.8, 0.2), (0.2, 0.8)]))
+    assert any("folds or crosses" in p for p in problems(eight.outline()))
+    assert untangled(eight) is eight
+    # the same loop as LOOPED's, grown past MAX_LOOP_PX, is not cut either
+    big = np.array(LOOPED)
+    big[2:6] = [0.8, 0.5] + (big[2:6] - [0.8, 0.5]) * (2.5 * MAX_LOOP_PX / 9)
+    cs = _cs(_straight(big))
+    assert any("folds or crosses" in p for p in problems(cs.outline()))
+    assert untangled(cs) is cs
+
+
+def test_a_clean_glyph_comes_back_as_it_is():
+    cs = _cs(_straight([(0.2, 0.2), (0.8, 0.2), (0.8, 0.8), (0.2, 0.8)]))
+    assert untangled(cs) is cs
+
+
+def test_a_piece_of_a_quadratic_is_exactly_that_part_of_it():
+    seg = np.array([[0.1, 0.2], [0.9, 0.7], [0.3, 0.95]])
+    p = piece(seg, 0.25, 0.6)
+    for s in np.linspace(0, 1, 7):
+        t = 0.25 + s * 0.35
+        want = (1 - t) ** 2 * seg[0] + 2 * (1 - t) * t * seg[1] + t * t * seg[2]
+        got = (1 - s) ** 2 * p[0] + 2 * (1 - s) * s * p[1] + s * s * p[2]
+        np.testing.assert_allclose(got, want, atol=1e-12)
+
+
+def test_cusps_of_several_contours_at_once_match_each_contour_alone():
+    q = np.array([[56.85, 92.87, 69.86, 94.95], [71.34, 94.79, 77.00, 100.90],
+                  [75.40, 98.21, 78.69, 104.00], [84.26, 113.50, 93.79, 117.13],
+                  [92.03, 108.76, 80, 80], [70, 60, 60, 75]]).reshape(-1, 2, 2) / 128
+    cs = _cs(_straight(LOOPED), q)
+    nxt = cs.topology.next_index()
+    prev = np.empty_like(nxt)
+    prev[nxt] = np.arange(len(nxt))
+    whole = cusps(cs.segments, prev)
+    alone = np.concatenate([cusps(c) for c in cs.loops()])
+    np.testing.assert_array_equal(whole, alone)
+    assert whole.sum() == 1
+
+
+def test_the_network_figure_untangles_a_folded_glyph_and_no_refine_fits_it():
+    cs = _cs(_straight(LOOPED))
+    box = _cs(_straight([(0.2, 0.2), (0.8, 0.2), (0.8, 0.8), (0.2, 0.8)])).outline()
+    net = refined([cs], [box], 0, network_only=True)[0]  # eval --no-refine
+    np.testing.assert_array_equal(net.points, untangled(cs).points)
+    written = refined([cs], [box], 0)[0]  # vectorize --no-refine: fitted to the outline
+    assert problems(written.outline()) == []
+    assert chamfer_px(box, written.outline()) < 0.01 < chamfer_px(box, net.outline())
