@@ -12,7 +12,7 @@ from glyphvec.geometry.curves import CurveSet, Topology
 from glyphvec.geometry.metrics import chamfer_px
 from glyphvec.geometry.fitting import untangled
 from glyphvec.geometry.structure import cusps, problems
-from glyphvec.geometry.untangle import MAX_LOOP_PX, crossings, piece
+from glyphvec.geometry.untangle import MAX_LOOP_PX, crossings, piece, unhook
 
 
 def _straight(points):
@@ -63,7 +63,7 @@ def test_a_loop_in_one_contour_leaves_the_others_alone():
     np.testing.assert_array_equal(out.points[8:], cs.points[8:])
 
 
-def test_a_hook_that_turns_back_along_the_next_curve_is_made_straight():
+def test_a_hook_that_turns_back_along_the_next_curve_is_undone():
     # a Q's tail where it meets the bowl, as the network drew it for one held-out face
     q = np.array([[56.85, 92.87, 69.86, 94.95], [71.34, 94.79, 77.00, 100.90],
                   [75.40, 98.21, 78.69, 104.00], [84.26, 113.50, 93.79, 117.13],
@@ -74,10 +74,27 @@ def test_a_hook_that_turns_back_along_the_next_curve_is_made_straight():
     out = untangled(cs)
     assert problems(out.outline()) == []
     np.testing.assert_array_equal(out.points[:, 0], cs.points[:, 0])  # no point moved
-    seg = out.segments[1]
-    np.testing.assert_allclose(seg[1], 0.5 * (seg[0] + seg[2]))  # the hook is straight
+    a, b, e = out.segments[1]
+    assert abs((e - b) @ (e - a)) < 1e-12  # it meets its end square to its chord
+    # its control moved along the chord only, the curve by under 1.5 px (it ran on 0.8)
+    move = (out.points[1, 1] - cs.points[1, 1]) * 128
+    assert 0.5 < np.linalg.norm(move) < 3.0
+    assert abs(move[0] * (e - a)[1] - move[1] * (e - a)[0]) < 1e-9
     changed = np.nonzero(np.any(out.points != cs.points, axis=(1, 2)))[0]
     assert changed.tolist() == [1]
+
+
+def test_a_long_spike_of_the_letter_is_not_a_hook():
+    # a curve that runs 6.7 px on past its end before it comes back, and the next curve
+    # leaving that end the way it came: a spike drawn on purpose, left as it is
+    spike = np.array([[40, 40, 80, 41], [60, 40, 70, 40.5], [70, 70, 50, 70]],
+                     float).reshape(-1, 2, 2) / 128
+    seg = _cs(spike).segments
+    assert cusps(seg)[1]
+    assert unhook(seg) is None
+    short = spike.copy()
+    short[0, 1] = np.array([62, 40.05]) / 128  # runs on under a pixel: a hook, undone
+    assert unhook(_cs(short).segments) is not None
 
 
 def test_a_long_crossing_is_a_wrong_shape_and_is_left_as_it_is():

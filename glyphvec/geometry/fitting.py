@@ -585,8 +585,8 @@ def straighten_folds(cs: CurveSet) -> CurveSet:
 
 def untangled(cs: CurveSet) -> CurveSet:
     """:func:`straighten_folds`, then, on a contour that still crosses itself or turns back
-    at a point, each small loop cut out at its crossing and each hook that turns back
-    along its neighbour made straight (:mod:`glyphvec.geometry.untangle`), kept where the
+    at a point, each small loop cut out at its crossing and each small hook that turns back
+    along its neighbour undone (:mod:`glyphvec.geometry.untangle`), kept where the
     glyph has fewer problems for it: the network's own curves where there is no outline to
     fit a folded glyph to (``eval --no-refine``'s figure, ``explore``).  Where there is
     one (``vectorize --no-refine``, ``repair``), a glyph that still folds after
@@ -596,7 +596,7 @@ def untangled(cs: CurveSet) -> CurveSet:
 
 
 def _untangled(cs: CurveSet) -> CurveSet:
-    """:func:`untangled`'s second part: small loops cut, hooks straightened, on the
+    """:func:`untangled`'s second part: small loops cut, small hooks undone, on the
     contours that need it, where that leaves the glyph fewer problems."""
     import shapely
     from glyphvec.geometry import untangle
@@ -626,7 +626,7 @@ def _untangled(cs: CurveSet) -> CurveSet:
             back = doubled_back(own)  # a piece of a hook can run back along its chord
             cut[back, 1] = 0.5 * (own[back, 0] + own[back, 2])
             own = segments_from_points(cut, local)
-        hooked = untangle.straighten_hooks(own)
+        hooked = untangle.unhook(own)
         if hooked is not None:
             cut = hooked
         if cut is not None:

@@ -15,7 +15,12 @@ the two meet.  The contour keeps its number of curves and its order (curves the 
 become pieces of its neighbours), so correspondence with the template survives: index,
 interpolation and exploration still compare curve k with curve k.  Only a loop whose
 length is at most ``MAX_LOOP_PX`` is cut; a long crossing (two arms of a K laid over each
-other) is a wrong shape, not a fold, and stays for the checks to report.
+other) is a wrong shape, not a fold, and stays for the checks to report, and a longer
+loop of a thin or decorative face can be a piece of the letter drawn crossed.
+
+A hook is undone: the control point of the curve that runs on past the point moved back
+along its chord by as much as it runs on (at most ``HOOK_PX``), so that the curve meets
+the point square to its chord and keeps its bulge.
 """
 from __future__ import annotations
 
@@ -23,8 +28,14 @@ import numpy as np
 
 from glyphvec.constants import RES
 
-#: the longest loop cut out (its length along the contour, pixels at 128²)
-MAX_LOOP_PX = 16.0
+#: the longest loop cut out (its length along the contour, pixels at 128²): points a pixel
+#: or two out of order make a loop of a few pixels; a longer one can be a piece of the
+#: letter drawn crossed (a thin face's tail, a decorative spur), whose ink a cut removes
+MAX_LOOP_PX = 10.0
+#: the longest hook undone: how far its curve runs on past the point it turns back at
+#: (pixels at 128², along its chord): within a pixel of the raster the network sees; a
+#: longer one can be a spike of the letter's own (a thin face's Q tail: 1.7 px)
+HOOK_PX = 1.0
 #: samples per curve when looking for crossings (structure's flattening)
 FLATTEN = 16
 #: at most this many loops cut from one contour
@@ -82,8 +93,10 @@ def _length(seg: np.ndarray, u1: float, u2: float, k: int = FLATTEN) -> float:
 
 def _exact(seg: np.ndarray, u1: float, u2: float) -> tuple[float, float]:
     """The crossing of the flattening made the curves' own (Newton, each position held
-    in its curve)."""
+    in its curve); the flattening's where Newton goes further than a sample from it (to
+    another crossing of the same two curves)."""
     n = len(seg)
+    guess = (u1, u2)
     lo1, lo2 = np.floor(u1), np.floor(u2)
     for _ in range(8):
         s1, s2 = seg[int(lo1) % n], seg[int(lo2) % n]
@@ -95,6 +108,8 @@ def _exact(seg: np.ndarray, u1: float, u2: float) -> tuple[float, float]:
         du = np.linalg.solve(J, -f)
         u1 = float(np.clip(u1 + du[0], lo1, lo1 + 1 - 1e-9))
         u2 = float(np.clip(u2 + du[1], lo2, lo2 + 1 - 1e-9))
+    if max(abs(u1 - guess[0]), abs(u2 - guess[1])) > 1.0 / FLATTEN:
+        return guess
     return u1, u2
 
 
@@ -148,21 +163,39 @@ def cut_loops(seg: np.ndarray, max_px: float = MAX_LOOP_PX, res: int = RES
     return pts if cut else None
 
 
-def straighten_hooks(seg: np.ndarray) -> np.ndarray | None:
+def overshoot(seg: np.ndarray, end: bool) -> float:
+    """How far a (3, 2) quadratic runs on past its end (``end``) or back before its start,
+    along its chord, before it turns back to that point (0 where it does not)."""
+    a, b, e = seg
+    ch = e - a
+    L = float(np.linalg.norm(ch))
+    if L <= 1e-12:
+        return 0.0
+    u = ch / L
+    t = np.linspace(0.0, 1.0, 65)[:, None]
+    along = ((1 - t) ** 2 * a + 2 * (1 - t) * t * b + t * t * e - a) @ u
+    return float(max(along.max() - L, 0.0) if end else max(-along.min(), 0.0))
+
+
+def unhook(seg: np.ndarray, max_px: float = HOOK_PX, res: int = RES) -> np.ndarray | None:
     """(n, 3, 2) closed chain → its (n, 2, 2) points with, at each point where the outline
     turns back on itself (:func:`glyphvec.geometry.structure.cusps`), the curve whose end
-    (or start) runs back along its chord there made straight; None where there is none."""
+    (or start) runs on past that point along its chord, by at most ``max_px``, no longer
+    doing so: its control point moved along the chord by just that much, so that the
+    curve meets the point square to its chord and keeps its bulge; None where there is
+    none."""
     from glyphvec.geometry.structure import cusps
     at = np.nonzero(cusps(seg))[0]
-    if not len(at):
-        return None
     pts = seg[:, :2].copy()
-    n = len(seg)
+    n, done = len(seg), False
     for k in at:
         for c, end in (((k - 1) % n, True), (k, False)):
-            a, b, e = seg[c]
-            ch = e - a
-            runs_back = ((e - b) @ ch if end else (b - a) @ ch) < 0
-            if runs_back:
-                pts[c, 1] = 0.5 * (a + e)
-    return pts
+            over = overshoot(seg[c], end)
+            if 0.0 < over * res <= max_px:
+                a, b, e = seg[c]
+                u = (e - a) / np.linalg.norm(e - a)
+                back = (e - b) @ u if end else (b - a) @ u  # < 0: its tangent runs back
+                if back < 0:
+                    pts[c, 1] = b + back * u if end else b - back * u
+                    done = True
+    return pts if done else None
