@@ -4,8 +4,8 @@ structure`'s "folds or crosses itself" and "doubles back over a neighbour").
 
 Where points of a letter lie close together (a Q's tail where it meets the bowl, a G's
 spur) the network can place two of them a pixel out of order: the contour runs past the
-place and comes back, a loop of a few pixels whose winding is the wrong way round, or a
-hook whose end turns back along the next curve.  A filled render hardly shows either; a
+place and comes back, a loop of a few pixels, or a hook whose end turns back along the
+next curve.  A filled render hardly shows either; a
 font editor shows a contour that crosses itself.
 
 A loop is cut out at its crossing: the curve that enters it is kept up to the crossing,
@@ -18,15 +18,17 @@ length is at most ``MAX_LOOP_PX`` is cut; a long crossing (two arms of a K laid 
 other) is a wrong shape, not a fold, and stays for the checks to report, and a longer
 loop of a thin or decorative face can be a piece of the letter drawn crossed.
 
-A hook is undone: the control point of the curve that runs on past the point moved back
-along its chord by as much as it runs on (at most ``HOOK_PX``), so that the curve meets
-the point square to its chord and keeps its bulge.
+A hook (a curve that runs on past the point by at most ``HOOK_PX`` before it turns back
+to it) is undone: its control point moved back along its chord until the curve meets the
+point square to its chord, so that it no longer runs on and keeps its bulge.
 """
 from __future__ import annotations
 
 import numpy as np
 
 from glyphvec.constants import RES
+from glyphvec.geometry.curves import segments_from_points
+from glyphvec.geometry.structure import FLATTEN, cusps  # the check's flattening
 
 #: the longest loop cut out (its length along the contour, pixels at 128²): points a pixel
 #: or two out of order make a loop of a few pixels; a longer one can be a piece of the
@@ -36,8 +38,6 @@ MAX_LOOP_PX = 10.0
 #: (pixels at 128², along its chord): within a pixel of the raster the network sees; a
 #: longer one can be a spike of the letter's own (a thin face's Q tail: 1.7 px)
 HOOK_PX = 1.0
-#: samples per curve when looking for crossings (structure's flattening)
-FLATTEN = 16
 #: at most this many loops cut from one contour
 MAX_CUTS = 4
 
@@ -142,7 +142,6 @@ def cut_loops(seg: np.ndarray, max_px: float = MAX_LOOP_PX, res: int = RES
     """(n, 3, 2) closed chain → its (n, 2, 2) points with each loop of at most ``max_px``
     cut out at its crossing (the outermost first, so loops within it go with it), or
     None where there is none."""
-    from glyphvec.geometry.curves import segments_from_points
     n = len(seg)
     nxt = (np.arange(n) + 1) % n
     pts, cut = seg[:, :2].copy(), False
@@ -181,10 +180,8 @@ def unhook(seg: np.ndarray, max_px: float = HOOK_PX, res: int = RES) -> np.ndarr
     """(n, 3, 2) closed chain → its (n, 2, 2) points with, at each point where the outline
     turns back on itself (:func:`glyphvec.geometry.structure.cusps`), the curve whose end
     (or start) runs on past that point along its chord, by at most ``max_px``, no longer
-    doing so: its control point moved along the chord by just that much, so that the
-    curve meets the point square to its chord and keeps its bulge; None where there is
-    none."""
-    from glyphvec.geometry.structure import cusps
+    doing so: its control point moved along the chord until the curve meets the point
+    square to its chord, keeping its bulge; None where there is none."""
     at = np.nonzero(cusps(seg))[0]
     pts = seg[:, :2].copy()
     n, done = len(seg), False
