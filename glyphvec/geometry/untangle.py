@@ -28,7 +28,8 @@ import numpy as np
 
 from glyphvec.constants import RES
 from glyphvec.geometry.curves import segments_from_points
-from glyphvec.geometry.structure import FLATTEN, cusps  # the check's flattening
+from glyphvec.geometry.outline import eval_quad
+from glyphvec.geometry.structure import FLATTEN, _ring, cusps  # the check's flattening
 
 #: the longest loop cut out (its length along the contour, pixels at 128²): points a pixel
 #: or two out of order make a loop of a few pixels; a longer one can be a piece of the
@@ -59,16 +60,10 @@ def piece(seg: np.ndarray, t0: float, t1: float) -> np.ndarray:
     return np.array([p0, p0 + 0.5 * (t1 - t0) * _tangent(seg, t0), _at(seg, t1)])
 
 
-def _flattened(seg: np.ndarray, k: int = FLATTEN) -> np.ndarray:
-    t = (np.arange(k) / k)[None, :, None]
-    a, b, c = seg[:, None, 0], seg[:, None, 1], seg[:, None, 2]
-    return ((1 - t) ** 2 * a + 2 * (1 - t) * t * b + t ** 2 * c).reshape(-1, 2)
-
-
 def crossings(seg: np.ndarray, k: int = FLATTEN) -> list[tuple[float, float]]:
     """(n, 3, 2) closed chain → where its flattening crosses itself: pairs (u1, u2),
     u1 < u2, of positions along the contour in curves (curve index + t)."""
-    P = _flattened(seg, k)
+    P = _ring(seg, k)
     N = len(P)
     d = np.roll(P, -1, 0) - P
     i, j = np.triu_indices(N, 2)
@@ -84,9 +79,9 @@ def crossings(seg: np.ndarray, k: int = FLATTEN) -> list[tuple[float, float]]:
     return [((i[h] + x[h]) / k, (j[h] + y[h]) / k) for h in hit]
 
 
-def _length(seg: np.ndarray, u1: float, u2: float, k: int = FLATTEN) -> float:
-    """Length of the contour from position ``u1`` forward to ``u2`` (> u1), flattened."""
-    P = _flattened(seg, k)
+def _length(P: np.ndarray, u1: float, u2: float, k: int = FLATTEN) -> float:
+    """Length of the contour from position ``u1`` forward to ``u2`` (> u1), along its
+    flattening ``P`` (:func:`glyphvec.geometry.structure._ring`, ``k`` points a curve)."""
     idx = np.arange(int(np.floor(u1 * k)), int(np.floor(u2 * k)) + 2) % len(P)
     return float(np.linalg.norm(np.diff(P[idx], axis=0), axis=1).sum())
 
@@ -147,9 +142,9 @@ def cut_loops(seg: np.ndarray, max_px: float = MAX_LOOP_PX, res: int = RES
     pts, cut = seg[:, :2].copy(), False
     for _ in range(MAX_CUTS):
         s = segments_from_points(pts, nxt)
-        best = None
+        P, best = _ring(s), None
         for u1, u2 in crossings(s):
-            fwd, back = _length(s, u1, u2), _length(s, u2, u1 + n)
+            fwd, back = _length(P, u1, u2), _length(P, u2, u1 + n)
             size, a, b = (fwd, u1, u2) if fwd <= back else (back, u2, u1 + n)
             if size * res <= max_px and (best is None or size > best[0]):
                 best = (size, a, b)
@@ -171,8 +166,7 @@ def overshoot(seg: np.ndarray, end: bool) -> float:
     if L <= 1e-12:
         return 0.0
     u = ch / L
-    t = np.linspace(0.0, 1.0, 65)[:, None]
-    along = ((1 - t) ** 2 * a + 2 * (1 - t) * t * b + t * t * e - a) @ u
+    along = (eval_quad(seg[None], np.linspace(0.0, 1.0, 65)[None])[0] - a) @ u
     return float(max(along.max() - L, 0.0) if end else max(-along.min(), 0.0))
 
 
