@@ -121,3 +121,74 @@ def test_order_loss_is_a_swap_of_neighbours_not_a_shift():
     p = swapped.clone().requires_grad_(True)
     losses.order_loss(p, beneath, nxt, mask, 128).backward()
     assert p.grad[0, 0, 1, 0] > 0 and p.grad[0, 1, 0, 0] < 0  # pushed back apart
+
+
+def _square_loop(x0, y0, x1, y1, reverse=False):
+    """A closed loop of 4 straight quadratics (control points at the middles), (C, 3, 2)."""
+    corners = [(x0, y0), (x1, y0), (x1, y1), (x0, y1)]
+    if reverse:
+        corners = corners[::-1]
+    segs = []
+    for i in range(4):
+        a, c = torch.tensor(corners[i]), torch.tensor(corners[(i + 1) % 4])
+        segs.append(torch.stack([a, (a + c) / 2, c]))
+    return torch.stack(segs).double()
+
+
+def _fill(R, x0, y0, x1, y1):
+    """A raster (1, 1, R, R), row = y, with ones on the pixels of [x0, x1) × [y0, y1)."""
+    f = torch.zeros(1, 1, R, R)
+    f[0, 0, int(y0 * R):int(y1 * R), int(x0 * R):int(x1 * R)] = 1
+    return f
+
+
+def test_fill_iou_is_the_areas_overlap_whatever_the_loops_direction():
+    """The IoU of a loop's fill with a raster, from integrals along the loop: a square
+    against the raster of its left half is ½, of itself 1, either way round; a counter
+    (the inner loop the other way) takes its area out of the fill."""
+    mask = torch.ones(1, 4, dtype=torch.bool)
+    for rev in (False, True):
+        sq = _square_loop(0.25, 0.25, 0.75, 0.75, rev)[None]
+        half = losses.fill_iou(sq, mask, _fill(128, 0.25, 0.25, 0.5, 0.75))
+        assert math.isclose(half.item(), 0.5, abs_tol=5e-3)
+        whole = losses.fill_iou(sq, mask, _fill(128, 0.25, 0.25, 0.75, 0.75))
+        assert math.isclose(whole.item(), 1.0, abs_tol=5e-3)
+        away = losses.fill_iou(sq, mask, _fill(128, 0.0, 0.0, 0.2, 0.2))
+        assert away.item() < 1e-6
+    ring = torch.cat([_square_loop(0.25, 0.25, 0.75, 0.75),
+                      _square_loop(0.375, 0.375, 0.625, 0.625, reverse=True)])[None]
+    ring_fill = _fill(128, 0.25, 0.25, 0.75, 0.75)
+    ring_fill[0, 0, 48:80, 48:80] = 0
+    two = torch.ones(1, 8, dtype=torch.bool)
+    assert math.isclose(losses.fill_iou(ring, two, ring_fill).item(), 1.0, abs_tol=5e-3)
+    # filled where the counter is: the ring is 3/4 of the square
+    assert math.isclose(losses.fill_iou(ring, two, _fill(128, 0.25, 0.25, 0.75, 0.75)).item(),
+                        0.75, abs_tol=5e-3)
+    # the counter's curves absent: the outer loop alone, against the ring's raster
+    outer = torch.tensor([[True] * 4 + [False] * 4])
+    assert math.isclose(losses.fill_iou(ring, outer, ring_fill).item(), 0.75, abs_tol=5e-3)
+
+
+def test_fill_iou_moves_the_outline_to_the_rasters_edge():
+    """Its gradient pushes a loop drawn inside the raster's fill outwards and one drawn
+    around it inwards, and it is the metric's IoU on a glyph's pixels (coverage ≥ ½)."""
+    mask = torch.ones(1, 4, dtype=torch.bool)
+    fill = _fill(128, 0.25, 0.25, 0.75, 0.75)
+    for lo, hi, out in ((0.3, 0.7, True), (0.2, 0.8, False)):
+        corners = torch.tensor([[lo, lo], [hi, lo], [hi, hi], [lo, hi]],
+                               dtype=torch.float64, requires_grad=True)
+        nxt = corners.roll(-1, 0)  # a curve ends where the next starts, as the network's do
+        sq = torch.stack([corners, (corners + nxt) / 2, nxt], 1)[None]
+        (1 - losses.fill_iou(sq, mask, fill)).sum().backward()
+        step = -corners.grad  # where gradient descent moves each corner
+        radial = ((corners.detach() - 0.5) * step).sum(-1)
+        assert bool((radial > 0).all()) == out and bool((radial < 0).all()) != out
+    from glyphvec.geometry.metrics import iou
+    from glyphvec.geometry.outline import Outline
+    from glyphvec.geometry.raster import coverage
+    sq = _square_loop(0.2, 0.3, 0.7, 0.8)
+    truth = Outline([_square_loop(0.25, 0.25, 0.75, 0.75).numpy()])
+    pred = Outline([sq.numpy()])
+    cov = torch.tensor(coverage(truth, 128), dtype=torch.float32)[None, None]
+    smooth = losses.fill_iou(sq[None], mask, cov).item()
+    assert math.isclose(smooth, iou(truth, pred), abs_tol=0.01)

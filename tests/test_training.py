@@ -9,6 +9,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+import torch
 from click.testing import CliRunner
 from safetensors.torch import load_file
 
@@ -823,3 +824,56 @@ def test_a_log_begun_with_fewer_columns_keeps_them(tmp_path):
     new.mkdir()
     append_log(new, {"step": 10, "loss": 0.5, "order": 0.1})
     assert list(csv.DictReader(open(new / "log.csv")))[0]["order"] == "0.1"
+
+
+def test_iou_weight_is_a_loss_term_and_resumes_exactly(tiny_data, tmp_path):
+    """--iou-weight adds 1 − IoU of the curves' fill with the clean glyph (logged as
+    iou_loss, recorded in config.json), changes the weights, and a resumed run is exact;
+    every run's validation logs the fill's IoU (val_iou), with the weight or without."""
+    a, b, c = tmp_path / "a", tmp_path / "b", tmp_path / "c"
+    opts = ("--iou-weight", 0.5, "--damage", 0.5)
+    assert _train(tiny_data, a, 4, *opts).exit_code == 0
+    assert _train(tiny_data, b, 2, *opts).exit_code == 0
+    r = _train(tiny_data, b, 4, "--resume")
+    assert r.exit_code == 0, r.output
+    assert json.loads((b / "config.json").read_text())["iou_weight"] == 0.5
+    wa, wb = load_file(a / "model.safetensors"), load_file(b / "model.safetensors")
+    for k in wa:
+        assert np.array_equal(wa[k].numpy(), wb[k].numpy()), k
+    rows = list(csv.DictReader(open(a / "log.csv")))
+    assert all(0 <= float(r["iou_loss"]) <= 1 for r in rows if r["loss"])
+    assert all(0 <= float(r["val_iou"]) <= 1 for r in rows if r["val_loss"])
+    assert _train(tiny_data, c, 4, "--damage", 0.5).exit_code == 0
+    wc = load_file(c / "model.safetensors")
+    assert any(not np.array_equal(wa[k].numpy(), wc[k].numpy()) for k in wa)
+    rows = list(csv.DictReader(open(c / "log.csv")))
+    assert not any(r["iou_loss"] for r in rows)
+    assert all(0 <= float(r["val_iou"]) <= 1 for r in rows if r["val_loss"])
+    r = _train(tiny_data, tmp_path / "bad", 2, "--iou-weight", -1)
+    assert r.exit_code == 2 and "--iou-weight" in r.output and not (tmp_path / "bad").exists()
+
+
+def test_iou_loss_scores_the_clean_glyph_not_the_damaged_input(tiny_data, tmp_path,
+                                                               monkeypatch):
+    import glyphvec.model.training as T
+    seen, fills = [], []
+    real_forward, real_iou = T.forward, T.losses.fill_iou
+
+    def forward(net, image, *a, **kw):
+        seen.append(image.clone())
+        return real_forward(net, image, *a, **kw)
+
+    def fill_iou(segments, mask, fill, *a, **kw):
+        fills.append(fill.clone())
+        return real_iou(segments, mask, fill, *a, **kw)
+    monkeypatch.setattr(T, "forward", forward)
+    monkeypatch.setattr(T.losses, "fill_iou", fill_iou)
+    r = _train(tiny_data, tmp_path / "a", 3, "--iou-weight", 0.5, "--damage", 1,
+               "--val-every", 100)
+    assert r.exit_code == 0, r.output
+    pairs = list(zip(seen, fills))[:3]  # the training steps' (validation's come after)
+    assert len(pairs) == 3
+    assert any(not torch.equal(img, fill) for img, fill in pairs)  # the input was damaged
+    for _, fill in pairs:  # ... the fill scored is a dataset raster (k/255), undamaged
+        k = fill * 255
+        assert torch.allclose(k, k.round(), atol=1e-3)

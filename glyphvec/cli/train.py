@@ -103,6 +103,9 @@ def _given_on_command_line(given: dict, renames: dict) -> dict:
 @click.option("--order-weight", default=0.0, show_default=True, type=click.FloatRange(0),
               help="With --local: weight of a loss on points the correction moves back past "
               "their neighbours along the contour (px²; a swap is a small fold).")
+@click.option("--iou-weight", default=0.0, show_default=True, type=click.FloatRange(0),
+              help="Weight of a loss of 1 − IoU of the curves' fill with the clean input's "
+              "(per glyph, smooth: hairlines count as the metric counts them).")
 @click.option("--blocks", default=None, help="Residual blocks per stage, e.g. 1,2,2,1 "
               "(default: one each).")
 @click.option("--template-hold", default=1500, show_default=True,
@@ -148,7 +151,7 @@ def train(data, out, steps, batch, lr, loss, no_surface, alignment, templates, c
           damage, damage_mix, precision, compile_, distill, distill_weight, condition, blocks,
           passes, recipe, init, template_alpha, hidden, second, freeze_first, local, local_patch,
           local_far, local_neighbours, local_mid, local_mid_other, local_mid_maps,
-          local_mid_other_maps, local_hidden, order_weight):
+          local_mid_other_maps, local_hidden, order_weight, iou_weight):
     """Train the predictor (also under torchrun --nproc_per_node=N)."""
     from glyphvec.model.checkpoint import resumed_settings
     from glyphvec.model.network import ModelConfig
@@ -226,7 +229,7 @@ def train(data, out, steps, batch, lr, loss, no_surface, alignment, templates, c
                   compile=compile_, distill=distill,
                   distill_weight=distill_weight, template_alpha=template_alpha,
                   init=str(init) if init else "", freeze_first=freeze_first,
-                  order_weight=order_weight)
+                  order_weight=order_weight, iou_weight=iou_weight)
     if precision:
         fields["precision"] = precision
     if recipe == "shipped":

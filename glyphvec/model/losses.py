@@ -152,6 +152,61 @@ def chamfer_loss(segments, mask, target_points, n_per_curve: int = 64):
     return x_to_y + y_to_x
 
 
+def _edge_lerp(table, fx, fy):
+    """Bilinear lookup of ``table`` (B, H, W) at fractional (column, row) indices
+    ``fx``, ``fy`` (B, N), clamped to the table."""
+    B, H, W = table.shape
+    fx = fx.clamp(0, W - 1)
+    fy = fy.clamp(0, H - 1)
+    x0 = fx.detach().floor().clamp(max=W - 2).long()
+    y0 = fy.detach().floor().clamp(max=H - 2).long()
+    ax, ay = fx - x0, fy - y0
+    flat = table.flatten(1)
+
+    def at(yy, xx):
+        return flat.gather(1, yy * W + xx)
+    top = at(y0, x0) * (1 - ax) + at(y0, x0 + 1) * ax
+    bot = at(y0 + 1, x0) * (1 - ax) + at(y0 + 1, x0 + 1) * ax
+    return top * (1 - ay) + bot * ay
+
+
+def fill_iou(segments, mask, fill, n_per_curve: int = 32):
+    """IoU of the fill of the curves that exist (``mask``) with a raster ``fill``
+    (B, 1, R, R) in [0, 1] (canvas: the unit square, row = y), differentiable in the
+    curves, (B,).
+
+    No grid of the curves' fill is made: by Green's theorem the area the loops enclose and
+    its overlap with the raster are integrals along the curves (``∮ x dy`` and
+    ``∮ X(x, y) dy``, with ``X`` the raster's running sum along x; the same with x and y
+    swapped, averaged), summed over chords at ``n_per_curve`` steps of each curve.  The
+    loops are closed, so their order does not matter; the sign is the glyph's (outer loops
+    one way, counters the other), and an area two loops of the same way both enclose counts
+    twice, as no fill rule would (a fold pays for itself).  With ``fill`` the coverage of
+    the true outline its gradient moves each piece of outline out where the raster under it
+    is more than half covered and in where less, in proportion to 1/area: a pixel of a
+    hairline counts as much as the metric counts it, far more than in a distance loss."""
+    B, _, R, _ = fill.shape
+    f = fill[:, 0].to(segments.dtype)
+    zero = torch.zeros_like(f[:, :, :1])
+    X = torch.cat([zero, f.cumsum(2)], 2) / R  # (B, R, R+1): ∫₀ˣ fill, x at pixel edges
+    Y = torch.cat([zero.transpose(1, 2), f.cumsum(1)], 1) / R  # (B, R+1, R)
+    t = torch.linspace(0, 1, n_per_curve + 1, dtype=segments.dtype, device=segments.device)
+    t = t[None, None, :, None]
+    a, b, c = segments[:, :, None, 0], segments[:, :, None, 1], segments[:, :, None, 2]
+    pts = (1 - t) ** 2 * a + 2 * (1 - t) * t * b + t * t * c  # (B, C, n+1, 2)
+    keep = mask[:, :, None].to(segments.dtype)
+    d = (pts[:, :, 1:] - pts[:, :, :-1]) * keep[..., None]  # chords, (B, C, n, 2)
+    m = ((pts[:, :, 1:] + pts[:, :, :-1]) / 2).flatten(1, 2)  # their middles, (B, N, 2)
+    dx, dy = d[..., 0].flatten(1), d[..., 1].flatten(1)
+    area = ((m[..., 0] * dy).sum(1) - (m[..., 1] * dx).sum(1)) / 2
+    inter_x = (_edge_lerp(X, m[..., 0] * R, m[..., 1] * R - 0.5) * dy).sum(1)
+    inter_y = -(_edge_lerp(Y, m[..., 0] * R - 0.5, m[..., 1] * R) * dx).sum(1)
+    sign = torch.where(area.detach() < 0, -1.0, 1.0).to(area.dtype)
+    area, inter = area * sign, (inter_x + inter_y) / 2 * sign
+    truth = f.flatten(1).sum(1) / (R * R)
+    return inter / (area + truth - inter).clamp(min=1e-9)
+
+
 def predicted_field(segments, mask, grid, strokes=None):
     """Distance field of predicted curves (stroke-lifted), (B, P): see ``fields``."""
     return distance_field(segments, grid, strokes=strokes, valid=mask)

@@ -70,6 +70,8 @@ class TrainConfig:
     distill_weight: float = 1.0  # weight of the point loss to its targets (canvas units²)
     order_weight: float = 0.0  # with a local correction: weight of the loss on points it
     # moves back past their neighbours (losses.order_loss, px²); 0: none
+    iou_weight: float = 0.0  # weight of 1 − IoU of the curves' fill with the clean input
+    # raster's coverage (losses.fill_iou, per glyph: the metric's IoU made smooth); 0: none
     compile: bool = False  # torch.compile the network (a one-off compile of ~40 s here)
     init: str = ""  # a new run starts from this model file's weights (network.grow_from)
     init_sha256: str = ""  # ... recorded by the run: which file it was
@@ -201,6 +203,8 @@ def make_train_step(cfg: TrainConfig, net, opt, batches, grid, res: int, device,
             for g in opt.param_groups:
                 g["lr"] = lr_at(cfg, step)
         b = batches.next()
+        if cfg.iou_weight:  # the fill the curves must match is the clean glyph's
+            b["clean"] = b["image"]
         if cfg.damage > 0:  # seeded by the step: a resumed run damages the same way
             gen = torch.Generator().manual_seed(mix_seed(cfg.seed, step) * world + rank)
             b["image"] = damage(b["image"], gen, cfg.damage, cfg.damage_mix)
@@ -251,6 +255,11 @@ def compute_loss(out: dict, batch: dict, cfg: TrainConfig, step: int, grid: torc
         o = losses.order_loss(out["points"], out["beneath"], out["next"], out["mask"], res)
         terms["order"] = o.item()
         total = total + cfg.order_weight * o
+    if cfg.iou_weight:
+        u = (1.0 - losses.fill_iou(out["segments"], out["mask"],
+                                   batch.get("clean", batch["image"]))).mean()
+        terms["iou_loss"] = u.item()
+        total = total + cfg.iou_weight * u
     w = losses.template_weight(step, cfg.template_alpha, cfg.template_hold, cfg.template_decay)
     t = losses.template_loss(out["points"], out["template"], out["mask"]).mean()
     terms["template"] = t.item()
@@ -276,7 +285,7 @@ def validate(model, data: GlyphData, cfg: TrainConfig, grid, res, device, step) 
         return {}
     idx = np.linspace(0, len(data) - 1, n).astype(int)
     sums: dict[str, float] = {}
-    cham = []
+    cham, fill = [], []
     for lo in range(0, n, 64):
         b = collate([data.get(int(i)) for i in idx[lo: lo + 64]])
         b = {k: v.to(device) for k, v in b.items()}
@@ -284,6 +293,7 @@ def validate(model, data: GlyphData, cfg: TrainConfig, grid, res, device, step) 
         _, terms = compute_loss(out, b, cfg, step, grid, res)
         for k, v in terms.items():
             sums[k] = sums.get(k, 0.0) + v * len(b["letter"])
+        fill.extend(losses.fill_iou(out["segments"], out["mask"], b["image"]).tolist())
         segs = out["segments"].cpu().numpy()
         mask = out["mask"].cpu().numpy()
         for j in range(len(segs)):
@@ -291,6 +301,7 @@ def validate(model, data: GlyphData, cfg: TrainConfig, grid, res, device, step) 
     model.train()
     res_ = {f"val_{k}": v / n for k, v in sums.items()}
     res_["val_chamfer_px"] = float(np.mean(cham))
+    res_["val_iou"] = float(np.mean(fill))  # the fill's IoU with the raster (losses.fill_iou)
     return res_
 
 
