@@ -154,7 +154,10 @@ def chamfer_loss(segments, mask, target_points, n_per_curve: int = 64):
 
 def _edge_lerp(table, fx, fy):
     """Bilinear lookup of ``table`` (B, H, W) at fractional (column, row) indices
-    ``fx``, ``fy`` (B, N), clamped to the table."""
+    ``fx``, ``fy`` (B, N), clamped to the table.  Not ``grid_sample`` (network's
+    ``_maps_at``): the running sums have their columns at pixel edges and their rows at
+    pixel centres, and its gradient at those knots differs from this one, which the
+    shipped runs (runs/local-v14) were trained with."""
     B, H, W = table.shape
     fx = fx.clamp(0, W - 1)
     fy = fy.clamp(0, H - 1)
@@ -190,10 +193,7 @@ def fill_iou(segments, mask, fill, n_per_curve: int = 32):
     zero = torch.zeros_like(f[:, :, :1])
     X = torch.cat([zero, f.cumsum(2)], 2) / R  # (B, R, R+1): ∫₀ˣ fill, x at pixel edges
     Y = torch.cat([zero.transpose(1, 2), f.cumsum(1)], 1) / R  # (B, R+1, R)
-    t = torch.linspace(0, 1, n_per_curve + 1, dtype=segments.dtype, device=segments.device)
-    t = t[None, None, :, None]
-    a, b, c = segments[:, :, None, 0], segments[:, :, None, 1], segments[:, :, None, 2]
-    pts = (1 - t) ** 2 * a + 2 * (1 - t) * t * b + t * t * c  # (B, C, n+1, 2)
+    pts = sample_curves(segments, n_per_curve + 1).unflatten(1, (segments.shape[1], -1))
     keep = mask[:, :, None].to(segments.dtype)
     d = (pts[:, :, 1:] - pts[:, :, :-1]) * keep[..., None]  # chords, (B, C, n, 2)
     m = ((pts[:, :, 1:] + pts[:, :, :-1]) / 2).flatten(1, 2)  # their middles, (B, N, 2)
