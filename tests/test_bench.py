@@ -90,3 +90,34 @@ def test_target_gap_is_what_the_other_faces_need_for_the_mean():
     assert r2["held"] == ["bad.ttf", "fair.ttf"] and r2["need_px"] == pytest.approx(-3.0)
     by_iou = tg.gap(res, px=1.0, iou=0.9, worst=[1], by="iou")[0]
     assert by_iou["held"] == ["bad.ttf"]
+
+
+def test_ceiling_splits_faces_by_contours_against_loops_and_averages_over_glyphs():
+    ce = load("ceiling")
+
+    def row(contours, loops, one, kept):
+        return {"contours": contours, "loops": loops,
+                "one": {"chamfer_px": one[0], "iou": one[1]},
+                "kept": {"chamfer_px": kept[0], "iou": kept[1]}}
+    faces = [("hollow.ttf", [row(4, 2, (2.0, 0.3), (1.5, 0.4)), row(2, 1, (3.0, 0.5), (2.5, 0.5))]),
+             ("plain.ttf", [row(2, 2, (0.4, 0.96), (0.1, 0.99))])]
+    text = ce.summary(faces)
+    assert "| hollow.ttf | 3.00 / 1.50 | 2.500 / 0.4000 | 2.000 / 0.4500 |" in text
+    assert "| all | 3 | 1.800 / 0.5867 | 1.367 / 0.6300 |" in text
+    assert "| faces with more contours than loops | 2 | 2.500 / 0.4000 | 2.000 / 0.4500 |" in text
+    assert "| the other faces | 1 | 0.400 / 0.9600 | 0.100 / 0.9900 |" in text
+
+
+def test_ceiling_refines_the_network_loops_without_changing_them(box_font):
+    from glyphvec.apps.predict import Predictor
+    from glyphvec.inputs.fonts import FontSource
+    ce = load("ceiling")
+    pred = Predictor(None, "cpu")
+    rows = ce.face_scores(pred, FontSource(box_font), steps=60)
+    by = {r["char"]: r for r in rows}
+    assert set(by) == {"A", "B", "C", "I"}          # E is empty
+    for ch, r in by.items():
+        assert r["loops"] == pred.topologies[ch].n_loops
+        assert r["contours"] == 1
+        # fitted to the exact outline, the same loops come closer than the network put them
+        assert r["kept"]["chamfer_px"] < r["one"]["chamfer_px"], ch
