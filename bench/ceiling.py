@@ -12,8 +12,9 @@ exact outline with the topology kept: no loop added or dropped, as the network m
 untangled as one pass is.  That is a one pass as precise as refinement makes the same loops:
 not a bound (a local optimum, from the network's start), but what the loops allow there.
 
-Prints per face: the source outline's contours per glyph against the templates' loops, one
-pass and the loops refined (px / IoU), then the means over glyphs of each, of the faces
+Prints per face: the source outline's contours per glyph against the templates' loops, the
+area of one pass's fill against the source's (coverage at 128², the mean of the glyphs'
+ratios: above 1, drawn too heavy), one pass and the loops refined (px / IoU), then the means over glyphs of each, of the faces
 whose glyphs have more contours than loops, and of the others.  ``--json`` writes the
 refined loops' scores in ``glyphvec eval --json``'s form, for ``bench/target_gap.py`` and
 ``bench/compare_eval.py``.
@@ -39,6 +40,7 @@ def face_scores(pred, src, steps: int) -> list[dict]:
     from glyphvec.apps.refine import RefineConfig, refine, refined
     from glyphvec.geometry.fitting import untangled
     from glyphvec.geometry.metrics import score
+    from glyphvec.geometry.raster import coverage
     from glyphvec.inputs.canvas import sample_letters
     samples, _ = sample_letters(src, [ch for ch in pred.alphabet if pred.has(ch)],
                                 report_missing=False)
@@ -51,9 +53,11 @@ def face_scores(pred, src, steps: int) -> list[dict]:
     kept = [untangled(cs) for cs in refine(curves, outlines, RefineConfig(steps=steps))]
     rows = []
     for s, a, b in zip(samples, one, kept):
+        written = as_written(a.outline("canvas"))
         rows.append({"char": s.char, "contours": len(s.outline.contours),
                      "loops": a.topology.n_loops,
-                     "one": score(s.outline, as_written(a.outline("canvas"))),
+                     "area": float(coverage(written).sum() / coverage(s.outline).sum()),
+                     "one": score(s.outline, written),
                      "kept": score(s.outline, as_written(b.outline("canvas")))})
     return rows
 
@@ -63,14 +67,16 @@ def summary(faces: list[tuple[str, list[dict]]]) -> str:
         px = np.mean([r[kind]["chamfer_px"] for r in rows])
         iou = np.mean([r[kind]["iou"] for r in rows])
         return f"{px:.3f} / {iou:.4f}"
-    lines = ["| face | contours / loops per glyph | one pass, px / IoU | loops refined, px / IoU |",
-             "| --- | --- | --- | --- |"]
+    lines = ["| face | contours / loops per glyph | one pass's fill area / the source's | "
+             "one pass, px / IoU | loops refined, px / IoU |",
+             "| --- | --- | --- | --- | --- |"]
     extra, plain = [], []
     for name, rows in faces:
         c = np.mean([r["contours"] for r in rows])
         lo = np.mean([r["loops"] for r in rows])
         (extra if c > lo else plain).extend(rows)
-        lines.append(f"| {name} | {c:.2f} / {lo:.2f} | {mean(rows, 'one')} | "
+        area = np.mean([r["area"] for r in rows])
+        lines.append(f"| {name} | {c:.2f} / {lo:.2f} | {area:.3f} | {mean(rows, 'one')} | "
                      f"{mean(rows, 'kept')} |")
     every = [r for _, rows in faces for r in rows]
     lines.append("")

@@ -95,14 +95,15 @@ def test_target_gap_is_what_the_other_faces_need_for_the_mean():
 def test_ceiling_splits_faces_by_contours_against_loops_and_averages_over_glyphs():
     ce = load("ceiling")
 
-    def row(contours, loops, one, kept):
-        return {"contours": contours, "loops": loops,
+    def row(contours, loops, one, kept, area=1.0):
+        return {"contours": contours, "loops": loops, "area": area,
                 "one": {"chamfer_px": one[0], "iou": one[1]},
                 "kept": {"chamfer_px": kept[0], "iou": kept[1]}}
-    faces = [("hollow.ttf", [row(4, 2, (2.0, 0.3), (1.5, 0.4)), row(2, 1, (3.0, 0.5), (2.5, 0.5))]),
+    faces = [("hollow.ttf", [row(4, 2, (2.0, 0.3), (1.5, 0.4), 1.2),
+                             row(2, 1, (3.0, 0.5), (2.5, 0.5), 0.9)]),
              ("plain.ttf", [row(2, 2, (0.4, 0.96), (0.1, 0.99))])]
     text = ce.summary(faces)
-    assert "| hollow.ttf | 3.00 / 1.50 | 2.500 / 0.4000 | 2.000 / 0.4500 |" in text
+    assert "| hollow.ttf | 3.00 / 1.50 | 1.050 | 2.500 / 0.4000 | 2.000 / 0.4500 |" in text
     assert "| all | 3 | 1.800 / 0.5867 | 1.367 / 0.6300 |" in text
     assert "| faces with more contours than loops | 2 | 2.500 / 0.4000 | 2.000 / 0.4500 |" in text
     assert "| the other faces | 1 | 0.400 / 0.9600 | 0.100 / 0.9900 |" in text
@@ -121,3 +122,5 @@ def test_ceiling_refines_the_network_loops_without_changing_them(box_font):
         assert r["contours"] == 1
         # fitted to the exact outline, the same loops come closer than the network put them
         assert r["kept"]["chamfer_px"] < r["one"]["chamfer_px"], ch
+    # a box as "I", which its template fits: one pass fills about the box's area
+    assert abs(by["I"]["area"] - 1) < 0.1
