@@ -14,8 +14,9 @@ not a bound (a local optimum, from the network's start), but what the loops allo
 
 Prints per face: the source outline's contours per glyph against the templates' loops, the
 area of one pass's fill against the source's (coverage at 128², the mean of the glyphs'
-ratios: above 1, drawn too heavy), one pass and the loops refined (px / IoU), then the means over glyphs of each, of the faces
-whose glyphs have more contours than loops, and of the others.  ``--json`` writes the
+ratios: above 1, drawn too heavy), one pass and the loops refined (px / IoU), then the
+means over glyphs of each, of the faces whose glyphs have more contours than loops, and of
+the others.  ``--json`` writes the
 refined loops' scores in ``glyphvec eval --json``'s form, for ``bench/target_gap.py`` and
 ``bench/compare_eval.py``.
 """
@@ -111,7 +112,10 @@ def main() -> None:
     items = spread(items, args.limit)
     if not items:
         sys.exit("bench/ceiling.py: give fonts, or --split with --data")
-    pred = Predictor(args.model, "cpu")
+    try:
+        pred = Predictor(args.model, "cpu")
+    except GlyphvecError as e:
+        sys.exit(f"bench/ceiling.py: {e}")
     faces, fonts = [], []
     for path, fi, loc, cls in items:
         try:
@@ -126,6 +130,8 @@ def main() -> None:
                       "glyphs": {r["char"]: r["kept"] for r in rows}})
         print(f"{path}: one pass {np.mean([r['one']['iou'] for r in rows]):.4f}, "
               f"loops refined {np.mean([r['kept']['iou'] for r in rows]):.4f}", flush=True)
+    if not faces:
+        sys.exit("bench/ceiling.py: no face could be scored")
     print(summary(faces))
     if args.json:
         allg = [g for f in fonts for g in f["glyphs"].values()]
