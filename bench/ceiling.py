@@ -16,9 +16,8 @@ Prints per face: the source outline's contours per glyph against the templates' 
 area of one pass's fill against the source's (coverage at 128², the mean of the glyphs'
 ratios: above 1, drawn too heavy), one pass and the loops refined (px / IoU), then the
 means over glyphs of each, of the faces whose glyphs have more contours than loops, and of
-the others.  ``--json`` writes the
-refined loops' scores in ``glyphvec eval --json``'s form, for ``bench/target_gap.py`` and
-``bench/compare_eval.py``.
+the others.  ``--json`` writes the refined loops' scores in ``glyphvec eval --json``'s
+form, for ``bench/target_gap.py`` and ``bench/compare_eval.py``.
 """
 from __future__ import annotations
 
@@ -116,31 +115,35 @@ def main() -> None:
         pred = Predictor(args.model, "cpu")
     except GlyphvecError as e:
         sys.exit(f"bench/ceiling.py: {e}")
-    faces, fonts = [], []
-    for path, fi, loc, cls in items:
+    scored = []  # ((file, face, location, class), rows) of each face with glyphs
+    for item in items:
+        path, fi, loc, _ = item
         try:
             rows = face_scores(pred, FontSource(path, fi, loc or None), args.steps)
         except GlyphvecError as e:
             print(f"bench/ceiling.py: {e}", file=sys.stderr)
             continue
-        if not rows:
-            continue
-        faces.append((Path(path).name, rows))
-        fonts.append({"file": str(path), "face": fi, "location": loc, "class": cls,
-                      "glyphs": {r["char"]: r["kept"] for r in rows}})
-        print(f"{path}: one pass {np.mean([r['one']['iou'] for r in rows]):.4f}, "
-              f"loops refined {np.mean([r['kept']['iou'] for r in rows]):.4f}", flush=True)
-    if not faces:
+        if rows:
+            scored.append((item, rows))
+            print(f"{path}: one pass {np.mean([r['one']['iou'] for r in rows]):.4f}, "
+                  f"loops refined {np.mean([r['kept']['iou'] for r in rows]):.4f}", flush=True)
+    if not scored:
         sys.exit("bench/ceiling.py: no face could be scored")
-    print(summary(faces))
+    print(summary([(Path(item[0]).name, rows) for item, rows in scored]))
     if args.json:
-        allg = [g for f in fonts for g in f["glyphs"].values()]
-        args.json.write_text(json.dumps({
-            "fonts": fonts, "failed": [],
-            "mean": {"chamfer_px": float(np.mean([g["chamfer_px"] for g in allg])),
-                     "iou": float(np.mean([g["iou"] for g in allg])),
-                     "glyphs": len(allg), "fonts": len(fonts)}}))
-
+        from glyphvec.files import atomic_write_text
+        fonts = [{"file": str(p), "face": fi, "location": loc, "class": cls,
+                  "glyphs": {r["char"]: r["kept"] for r in rows}}
+                 for (p, fi, loc, cls), rows in scored]
+        kept = [r["kept"] for _, rows in scored for r in rows]
+        try:
+            atomic_write_text(args.json, json.dumps({
+                "fonts": fonts, "failed": [],
+                "mean": {"chamfer_px": float(np.mean([g["chamfer_px"] for g in kept])),
+                         "iou": float(np.mean([g["iou"] for g in kept])),
+                         "glyphs": len(kept), "fonts": len(fonts)}}))
+        except OSError as e:
+            sys.exit(f"bench/ceiling.py: {args.json}: cannot write ({e.strerror})")
 
 if __name__ == "__main__":
     main()
