@@ -276,6 +276,36 @@ def tiny_data(tmp_path_factory, box_font, quad_font, cff_font, variable_font):
     return d
 
 
+def draw_frame(pen, x0, y0, x1, y1, wall):
+    """A rectangle's outline ``wall`` units wide: the outer box counter-clockwise, its
+    counter clockwise-reversed."""
+    draw_box(pen, x0, y0, x1, y1)
+    pen.moveTo((x0 + wall, y0 + wall))
+    pen.lineTo((x0 + wall, y1 - wall))
+    pen.lineTo((x1 - wall, y1 - wall))
+    pen.lineTo((x1 - wall, y0 + wall))
+    pen.closePath()
+
+
+@pytest.fixture(scope="session")
+def stroke_data(tmp_path_factory):
+    """A dataset of two training faces whose letters (TINY_LETTERS) are rectangle frames of
+    the same sizes: "Thin Frames" with walls 20 units wide, "Bold Frames" 120."""
+    src = tmp_path_factory.mktemp("frames")
+    sizes = dict(zip(TINY_LETTERS, [(600, 700), (500, 700), (650, 650), (550, 700),
+                                    (700, 700)]))
+    for family, wall in (("Thin Frames", 20), ("Bold Frames", 120)):
+        glyphs = {ch: (lambda p, w=w, h=h: draw_frame(p, 50, 0, 50 + w, h, wall))
+                  for ch, (w, h) in sizes.items()}
+        fb = _ttf(glyphs, {ord(ch): ch for ch in sizes}, family=family)
+        fb.save(str(src / f"{family.replace(' ', '')}.ttf"))
+    d = tmp_path_factory.mktemp("data") / "frames"
+    r = cli_run("-q", "dataset", "build", src, "-o", d, "--letters", TINY_LETTERS,
+                "--field-res", "32")
+    assert r.exit_code == 0, r.output
+    return d
+
+
 @pytest.fixture(scope="session")
 def tiny_model(tiny_data, tmp_path_factory):
     out = tmp_path_factory.mktemp("run")

@@ -76,3 +76,19 @@ def test_dataset_build_interrupted_resumes_only_what_is_missing(tmp_path, monkey
     assert again == full
     assert {p.name: p.stat().st_mtime_ns for p in (shards[0], shards[2])} == kept
     assert (out / "shards" / shards[1].name / "done.json").exists()
+
+
+def test_face_stroke_px_reads_each_faces_wall_width(stroke_data):
+    """Frames 20 and 120 units wide: each row gets its face's width, in raster pixels, in
+    the ratio of the walls (the raster's scale is the same for both faces' letters)."""
+    from glyphvec.model.dataset import GlyphData
+    data = GlyphData(stroke_data, "train")
+    width = data.face_stroke_px()
+    face = np.array([data.get(i)["face"] for i in range(len(data))])
+    names = {int(f): data.faces[int(f)]["family"] for f in set(face.tolist())}
+    assert sorted(names.values()) == ["Bold Frames", "Thin Frames"]
+    by = {names[int(f)]: np.unique(width[face == f]) for f in names}
+    assert all(len(v) == 1 for v in by.values())  # one value per face
+    thin, bold = float(by["Thin Frames"][0]), float(by["Bold Frames"][0])
+    assert 1.0 < thin < 4.0 and bold > 8.0
+    assert abs(bold / thin - 6.0) < 1.5

@@ -877,3 +877,50 @@ def test_iou_loss_scores_the_clean_glyph_not_the_damaged_input(tiny_data, tmp_pa
     for _, fill in pairs:  # ... the fill scored is a dataset raster (k/255), undamaged
         k = fill * 255
         assert torch.allclose(k, k.round(), atol=1e-3)
+
+
+def test_sampler_pool_draws_each_entry_once_an_epoch_and_resumes():
+    from glyphvec.model.loop import Sampler
+    pool = np.array([0, 1, 2, 3, 4, 5, 1, 1, 4])
+    s = Sampler(6, 3, seed=5, pool=pool)
+    epoch = np.concatenate([s.next() for _ in range(3)])
+    assert sorted(epoch.tolist()) == sorted(pool.tolist())
+    t = Sampler(6, 3, seed=5, pool=pool)
+    t.load_state(s.state())
+    assert all(np.array_equal(s.next(), t.next()) for _ in range(7))
+    with pytest.raises(ValueError):
+        Sampler(4, 2, seed=0, pool=np.array([0, 4]))
+
+
+def test_thin_pool_repeats_the_thin_faces_rows(stroke_data):
+    from glyphvec.model.dataset import GlyphData
+    from glyphvec.model.training import thin_pool
+    data = GlyphData(stroke_data, "train")
+    assert thin_pool(data, 1, 4.0) == (None, 0)
+    width = data.face_stroke_px()
+    cut = float(np.sqrt(width.min() * width.max()))
+    pool, n = thin_pool(data, 3, cut)
+    thin = set(np.nonzero(width < cut)[0].tolist())
+    assert n == len(thin) == len(data) // 2
+    counts = np.bincount(pool, minlength=len(data))
+    assert all(counts[i] == (3 if i in thin else 1) for i in range(len(data)))
+
+
+def test_thin_repeat_training_resumes_exactly_and_draws_otherwise(stroke_data, tmp_path):
+    a, b, c = (tmp_path / n for n in "abc")
+    thin = ("--thin-repeat", "3", "--thin-px", "6")
+    assert _train(stroke_data, a, 4, *thin).exit_code == 0
+    assert _train(stroke_data, b, 2, *thin).exit_code == 0
+    r = _train(stroke_data, b, 4, "--resume")  # the run's pool is kept on resume
+    assert r.exit_code == 0, r.output
+    saved = json.loads((b / "config.json").read_text())
+    assert saved["thin_repeat"] == 3 and saved["thin_px"] == 6
+    wa, wb = load_file(a / "model.safetensors"), load_file(b / "model.safetensors")
+    for k in wa:
+        assert np.array_equal(wa[k].numpy(), wb[k].numpy()), k
+    assert _train(stroke_data, c, 4).exit_code == 0  # the same seed, each glyph once
+    wc = load_file(c / "model.safetensors")
+    assert any(not np.array_equal(wa[k].numpy(), wc[k].numpy()) for k in wa)
+    r = _train(stroke_data, tmp_path / "d", 2, "--thin-px", "6")
+    assert r.exit_code == 2 and "--thin-repeat" in r.output
+    assert not (tmp_path / "d").exists()

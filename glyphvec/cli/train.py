@@ -118,6 +118,11 @@ def _given_on_command_line(given: dict, renames: dict) -> dict:
 @click.option("--damage-mix", default=0.0, show_default=True, type=click.FloatRange(0, 1),
               help="Of the damaged images, the fraction given a second damage on top "
               "(one of those or specks of dust): erasure with noise, blur with dust.")
+@click.option("--thin-repeat", default=1, show_default=True, type=click.IntRange(1),
+              help="Draw the glyphs of thin faces (median stroke under --thin-px pixels of "
+              "the raster) this many times an epoch.")
+@click.option("--thin-px", default=4.0, show_default=True, type=click.FloatRange(0),
+              help="With --thin-repeat: the stroke width below which a face is thin.")
 @click.option("--precision", type=click.Choice(["auto", "fp32", "bf16"]), default=None,
               help="The network's arithmetic: bf16 autocast (fp32 weights, optimizer and "
                    "loss), fp32, or auto (the default): bf16 on a CPU with AMX or a GPU "
@@ -151,7 +156,7 @@ def train(data, out, steps, batch, lr, loss, no_surface, alignment, templates, c
           damage, damage_mix, precision, compile_, distill, distill_weight, condition, blocks,
           passes, recipe, init, template_alpha, hidden, second, freeze_first, local, local_patch,
           local_far, local_neighbours, local_mid, local_mid_other, local_mid_maps,
-          local_mid_other_maps, local_hidden, order_weight, iou_weight):
+          local_mid_other_maps, local_hidden, order_weight, iou_weight, thin_repeat, thin_px):
     """Train the predictor (also under torchrun --nproc_per_node=N)."""
     from glyphvec.model.checkpoint import resumed_settings
     from glyphvec.model.network import ModelConfig
@@ -189,6 +194,9 @@ def train(data, out, steps, batch, lr, loss, no_surface, alignment, templates, c
     if local and passes != 1:
         raise click.UsageError("--local is a correction of a one-pass model: not with "
                                "--passes 2")
+    if "thin_px" in given and thin_repeat == 1:
+        raise click.UsageError("--thin-px says which faces --thin-repeat draws again: give "
+                               "--thin-repeat 2 or more")
     if freeze_first and init is None and not resume:
         raise click.UsageError("--freeze-first holds a first pass fixed: give it with --init")
     mc = ModelConfig(templates=templates, coords=coords, pool=pool, condition=condition,
@@ -229,7 +237,8 @@ def train(data, out, steps, batch, lr, loss, no_surface, alignment, templates, c
                   compile=compile_, distill=distill,
                   distill_weight=distill_weight, template_alpha=template_alpha,
                   init=str(init) if init else "", freeze_first=freeze_first,
-                  order_weight=order_weight, iou_weight=iou_weight)
+                  order_weight=order_weight, iou_weight=iou_weight,
+                  thin_repeat=thin_repeat, thin_px=thin_px)
     if precision:
         fields["precision"] = precision
     if recipe == "shipped":
@@ -239,7 +248,8 @@ def train(data, out, steps, batch, lr, loss, no_surface, alignment, templates, c
         # the run's own settings, except what this command line says explicitly (e.g. more
         # --steps, another --lr or --time-limit); the model, seed and template schedule
         # cannot change
-        fixed = {"seed", "template_hold", "template_decay", "template_alpha", "freeze_first"}
+        fixed = {"seed", "template_hold", "template_decay", "template_alpha", "freeze_first",
+                 "thin_repeat", "thin_px"}  # the data order
         explicit = _given_on_command_line(
             {k: v for k, v in fields.items() if k not in fixed},
             {"time_limit": "time_limit_min", "no_surface": "surface",

@@ -320,6 +320,33 @@ class GlyphData:
     def __len__(self) -> int:
         return len(self.rows)
 
+    def face_stroke_px(self) -> np.ndarray:
+        """Per row, its face's stroke width in raster pixels: the median over the face's
+        glyphs in this split of 2 · ink area / ink boundary length (the raster at half ink;
+        a stroke of width w and length L has area wL and a boundary 2L long). The boundary
+        is counted in pixel edges, so a diagonal stroke reads a little thin."""
+        width = np.empty(len(self.rows))
+        face = np.empty(len(self.rows), dtype=np.int64)
+        shard = np.searchsorted(self.offsets, self.rows, side="right") - 1
+        for k in np.unique(shard):
+            at = np.nonzero(shard == k)[0]
+            r = self.rows[at] - self.offsets[k]
+            sh = self.shards[int(k)]
+            ink = np.asarray(sh["raster"][r]) > 127
+            area = ink.sum((1, 2))
+            edge = ((ink[:, 1:, :] != ink[:, :-1, :]).sum((1, 2))
+                    + (ink[:, :, 1:] != ink[:, :, :-1]).sum((1, 2))
+                    + ink[:, 0, :].sum(1) + ink[:, -1, :].sum(1)
+                    + ink[:, :, 0].sum(1) + ink[:, :, -1].sum(1))
+            width[at] = 2 * area / np.maximum(edge, 1)
+            face[at] = np.asarray(sh["face"][r])
+        out = np.empty_like(width)
+        order = np.argsort(face, kind="stable")
+        cuts = np.nonzero(np.diff(face[order]))[0] + 1
+        for group in np.split(order, cuts):
+            out[group] = np.median(width[group])
+        return out
+
     def get(self, i: int) -> dict:
         g = int(self.rows[i])
         k = int(np.searchsorted(self.offsets, g, side="right") - 1)

@@ -34,8 +34,16 @@ class Sampler:
     """Deterministic batches of indices into N items: epoch e uses permutation(seed, e)
     (this process's share of it under DDP); the position is (epoch, pos)."""
 
-    def __init__(self, n: int, batch: int, seed: int, rank: int = 0, world: int = 1):
-        self.n, self.batch, self.seed = n, batch, seed
+    def __init__(self, n: int, batch: int, seed: int, rank: int = 0, world: int = 1,
+                 pool: np.ndarray | None = None):
+        """``pool``: the item indices an epoch draws, some more than once (an item drawn
+        K times an epoch is K entries); None: each of the ``n`` items once."""
+        self.pool = None if pool is None else np.asarray(pool, dtype=np.int64)
+        if self.pool is not None and len(self.pool) and not (
+                0 <= self.pool.min() and self.pool.max() < n):
+            raise ValueError(f"pool indices outside 0..{n - 1}")
+        self.n = n if self.pool is None else len(self.pool)
+        self.batch, self.seed = batch, seed
         self.rank, self.world = rank, world
         self.epoch, self.pos = 0, 0
         self._perm = None
@@ -44,6 +52,8 @@ class Sampler:
         if self._perm is None or self._perm[0] != self.epoch:
             g = torch.Generator().manual_seed(mix_seed(self.seed, self.epoch))
             p = torch.randperm(self.n, generator=g).numpy()[self.rank::self.world]
+            if self.pool is not None:
+                p = self.pool[p]
             self._perm = (self.epoch, p)
         return self._perm[1]
 

@@ -72,6 +72,9 @@ class TrainConfig:
     # moves back past their neighbours (losses.order_loss, px²); 0: none
     iou_weight: float = 0.0  # weight of 1 − IoU of the curves' fill with the clean input
     # raster's coverage (losses.fill_iou, per glyph: the metric's IoU made smooth); 0: none
+    thin_repeat: int = 1  # each epoch draws the glyphs of thin faces (a face's median stroke
+    # under `thin_px` pixels of the raster, GlyphData.face_stroke_px) this many times; 1: once
+    thin_px: float = 4.0
     compile: bool = False  # torch.compile the network (a one-off compile of ~40 s here)
     init: str = ""  # a new run starts from this model file's weights (network.grow_from)
     init_sha256: str = ""  # ... recorded by the run: which file it was
@@ -118,12 +121,25 @@ def lr_at(cfg: TrainConfig, step: int) -> float:
 class Batches(Sampler):
     """:class:`Sampler` over a dataset, collated into training batches."""
 
-    def __init__(self, data: GlyphData, batch: int, seed: int, rank: int = 0, world: int = 1):
-        super().__init__(len(data), batch, seed, rank, world)
+    def __init__(self, data: GlyphData, batch: int, seed: int, rank: int = 0, world: int = 1,
+                 pool: np.ndarray | None = None):
+        super().__init__(len(data), batch, seed, rank, world, pool)
         self.data = data
 
     def next(self):
         return collate([self.data.get(int(i)) for i in super().next()])
+
+
+def thin_pool(data: GlyphData, repeat: int, below_px: float) -> tuple[np.ndarray | None, int]:
+    """The rows an epoch draws when thin faces' glyphs are drawn ``repeat`` times (faces
+    whose stroke, :meth:`GlyphData.face_stroke_px`, is under ``below_px``), and how many
+    rows are thin; (None, 0) with ``repeat`` 1."""
+    if repeat < 1:
+        raise GlyphvecError(f"thin repeat {repeat}: 1 or more")
+    if repeat == 1:
+        return None, 0
+    thin = np.nonzero(data.face_stroke_px() < below_px)[0]
+    return np.concatenate([np.arange(len(data))] + [thin] * (repeat - 1)), len(thin)
 
 
 def collate(items: list[dict]) -> dict:
@@ -356,7 +372,8 @@ def train(cfg: TrainConfig, resume: bool = False, progress: bool = True) -> dict
         model.freeze_first()
     model = model.to(device)
     opt = torch.optim.Adam([p for p in model.parameters() if p.requires_grad], lr=cfg.lr)
-    batches = Batches(data, cfg.batch, cfg.seed, rank, world)
+    pool, n_thin = thin_pool(data, cfg.thin_repeat, cfg.thin_px)
+    batches = Batches(data, cfg.batch, cfg.seed, rank, world, pool)
     if rank == 0:  # only once the inputs are known to be good: no empty folder on bad input
         prepare_run_dir(run)
     step, best = start_or_resume(run, resume, model, opt, batches, device)
@@ -371,9 +388,13 @@ def train(cfg: TrainConfig, resume: bool = False, progress: bool = True) -> dict
         print(f"glyphvec train: {len(data)} train / {len(val)} val glyphs, "
               f"{n_params(model)} parameters, device {device}, world {world}, "
               f"from step {step}", file=sys.stderr, flush=True)
+        if pool is not None:
+            print(f"glyphvec train: {n_thin} glyphs of faces with strokes under "
+                  f"{cfg.thin_px:g} px drawn {cfg.thin_repeat}× an epoch of {len(pool)}",
+                  file=sys.stderr, flush=True)
         g = max(cfg.steps - step, 0) * cfg.batch * world  # over all processes
         if g:  # a run from step 0 (--init too) starts its seed's order at its beginning
-            epochs = g / len(data)
+            epochs = g / (len(data) if pool is None else len(pool))
             print(f"glyphvec train: steps {step} to {cfg.steps} draw {g:,} glyphs, "
                   f"{epochs:.2f} epochs, in --seed {cfg.seed}'s order"
                   + (" from its start (another --seed draws other glyphs first)"
