@@ -28,6 +28,25 @@ def _train(data, out, steps, *extra):
                *extra)
 
 
+def _same_weights(a: Path, b: Path) -> bool:
+    """Whether two run folders' model files hold bit-identical tensors."""
+    wa, wb = load_file(a / "model.safetensors"), load_file(b / "model.safetensors")
+    return wa.keys() == wb.keys() and all(np.array_equal(wa[k].numpy(), wb[k].numpy())
+                                          for k in wa)
+
+
+def _resumed_as_whole(data, a: Path, b: Path, steps: int, *opts) -> dict:
+    """Train ``a`` for ``steps`` with ``opts``, ``b`` for half of them and then ``--resume``
+    without the options (the run keeps its own); assert both end bit-identical and return
+    ``b``'s saved config."""
+    assert _train(data, a, steps, *opts).exit_code == 0
+    assert _train(data, b, steps // 2, *opts).exit_code == 0
+    r = _train(data, b, steps, "--resume")
+    assert r.exit_code == 0, r.output
+    assert _same_weights(a, b)
+    return json.loads((b / "config.json").read_text())
+
+
 def test_train_and_resume_exactly(tiny_data, tmp_path):
     a, b = tmp_path / "a", tmp_path / "b"
     assert _train(tiny_data, a, 6).exit_code == 0
@@ -275,21 +294,12 @@ def test_bad_data_leaves_no_run_folder(tmp_path):
 
 def test_damage_training_resumes_exactly_and_differs_from_clean(tiny_data, tmp_path):
     a, b, c, d = (tmp_path / n for n in "abcd")
-    mixed = ("--damage", "0.5", "--damage-mix", "0.5")
-    assert _train(tiny_data, a, 4, *mixed).exit_code == 0
-    assert _train(tiny_data, b, 2, *mixed).exit_code == 0
-    r = _train(tiny_data, b, 4, "--resume")  # the run's damage is kept on resume
-    assert r.exit_code == 0, r.output
-    saved = json.loads((b / "config.json").read_text())
-    assert saved["damage"] == 0.5 and saved["damage_mix"] == 0.5
-    wa, wb = load_file(a / "model.safetensors"), load_file(b / "model.safetensors")
-    for k in wa:
-        assert np.array_equal(wa[k].numpy(), wb[k].numpy()), k
+    saved = _resumed_as_whole(tiny_data, a, b, 4, "--damage", "0.5", "--damage-mix", "0.5")
+    assert saved["damage"] == 0.5 and saved["damage_mix"] == 0.5  # kept on resume
     assert _train(tiny_data, c, 4).exit_code == 0  # same seed, clean inputs
     assert _train(tiny_data, d, 4, "--damage", "0.5").exit_code == 0  # one damage each
     for other in (c, d):
-        wo = load_file(other / "model.safetensors")
-        assert any(not np.array_equal(wa[k].numpy(), wo[k].numpy()) for k in wa), other
+        assert not _same_weights(a, other), other
 
 
 def test_damage_outside_0_1_is_refused_before_anything_is_written(tiny_data, tmp_path):
@@ -908,19 +918,10 @@ def test_thin_pool_repeats_the_thin_faces_rows(stroke_data):
 
 def test_thin_repeat_training_resumes_exactly_and_draws_otherwise(stroke_data, tmp_path):
     a, b, c = (tmp_path / n for n in "abc")
-    thin = ("--thin-repeat", "3", "--thin-px", "6")
-    assert _train(stroke_data, a, 4, *thin).exit_code == 0
-    assert _train(stroke_data, b, 2, *thin).exit_code == 0
-    r = _train(stroke_data, b, 4, "--resume")  # the run's pool is kept on resume
-    assert r.exit_code == 0, r.output
-    saved = json.loads((b / "config.json").read_text())
-    assert saved["thin_repeat"] == 3 and saved["thin_px"] == 6
-    wa, wb = load_file(a / "model.safetensors"), load_file(b / "model.safetensors")
-    for k in wa:
-        assert np.array_equal(wa[k].numpy(), wb[k].numpy()), k
+    saved = _resumed_as_whole(stroke_data, a, b, 4, "--thin-repeat", "3", "--thin-px", "6")
+    assert saved["thin_repeat"] == 3 and saved["thin_px"] == 6  # the pool kept on resume
     assert _train(stroke_data, c, 4).exit_code == 0  # the same seed, each glyph once
-    wc = load_file(c / "model.safetensors")
-    assert any(not np.array_equal(wa[k].numpy(), wc[k].numpy()) for k in wa)
+    assert not _same_weights(a, c)
     r = _train(stroke_data, tmp_path / "d", 2, "--thin-px", "6")
     assert r.exit_code == 2 and "--thin-repeat" in r.output
     assert not (tmp_path / "d").exists()
