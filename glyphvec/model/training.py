@@ -390,11 +390,11 @@ def train(cfg: TrainConfig, resume: bool = False, progress: bool = True) -> dict
               f"from step {step}", file=sys.stderr, flush=True)
         if pool is not None:
             print(f"glyphvec train: {n_thin} glyphs of faces with strokes under "
-                  f"{cfg.thin_px:g} px drawn {cfg.thin_repeat}× an epoch of {len(pool)}",
+                  f"{cfg.thin_px:g} px drawn {cfg.thin_repeat}× an epoch of {batches.n}",
                   file=sys.stderr, flush=True)
         g = max(cfg.steps - step, 0) * cfg.batch * world  # over all processes
         if g:  # a run from step 0 (--init too) starts its seed's order at its beginning
-            epochs = g / (len(data) if pool is None else len(pool))
+            epochs = g / batches.n  # the draws of an epoch, thin faces' repeats counted
             print(f"glyphvec train: steps {step} to {cfg.steps} draw {g:,} glyphs, "
                   f"{epochs:.2f} epochs, in --seed {cfg.seed}'s order"
                   + (" from its start (another --seed draws other glyphs first)"
