@@ -916,6 +916,64 @@ def test_thin_pool_repeats_the_thin_faces_rows(stroke_data):
     assert all(counts[i] == (3 if i in thin else 1) for i in range(len(data)))
 
 
+def _classed(stroke_data, to: Path, classes: dict) -> Path:
+    """A copy of the frames dataset whose faces have the corpus classes ``classes``
+    (family → class) in faces.json, as a dataset built from the corpus lists has them."""
+    import shutil
+    shutil.copytree(stroke_data, to)
+    meta = json.loads((to / "faces.json").read_text())
+    for f in meta["faces"]:
+        f["cls"] = classes.get(f["family"], "")
+    (to / "faces.json").write_text(json.dumps(meta))
+    return to
+
+
+def test_class_repeat_draws_a_class_k_times_on_top_of_thin_faces(stroke_data, tmp_path):
+    from glyphvec.errors import GlyphvecError
+    from glyphvec.model.dataset import GlyphData
+    from glyphvec.model.training import draw_pool, thin_pool
+    d = _classed(stroke_data, tmp_path / "d", {"Thin Frames": "sans-serif",
+                                               "Bold Frames": "serif"})
+    data = GlyphData(d, "train")
+    cls = data.face_class()
+    families = [data.faces[int(data.get(i)["face"])]["family"] for i in range(len(data))]
+    assert [c == "sans-serif" for c in cls] == [f == "Thin Frames" for f in families]
+    sans = cls == "sans-serif"
+    assert draw_pool(data, 1, 4.0, {})[0] is None
+    pool, counts, n_thin = draw_pool(data, 1, 4.0, {"serif": 2})
+    assert n_thin == 0 and np.array_equal(counts, np.where(sans, 1, 2))
+    assert np.array_equal(np.bincount(pool, minlength=len(data)), counts)
+    # the thin face is the sans one: thin × class; the bold serif face is drawn once
+    pool, counts, n_thin = draw_pool(data, 3, 6.0, {"sans-serif": 2})
+    assert n_thin == sans.sum() and np.array_equal(counts, np.where(sans, 6, 1))
+    assert np.array_equal(np.bincount(pool, minlength=len(data)), counts)
+    # thin faces alone: the pool --thin-repeat drew before classes could be repeated
+    thin = np.nonzero(data.face_stroke_px() < 6.0)[0]
+    assert np.array_equal(thin_pool(data, 3, 6.0)[0],
+                          np.concatenate([np.arange(len(data)), thin, thin]))
+    with pytest.raises(GlyphvecError, match="no training glyphs of class 'script'.*sans-serif"):
+        draw_pool(data, 1, 4.0, {"script": 2})
+
+
+def test_class_repeat_training_resumes_exactly_and_refuses_bad_classes(stroke_data, tmp_path):
+    d = _classed(stroke_data, tmp_path / "d", {"Thin Frames": "sans-serif",
+                                               "Bold Frames": "serif"})
+    a, b, c = (tmp_path / n for n in "abc")
+    saved = _resumed_as_whole(d, a, b, 4, "--class-repeat", "serif=3")
+    assert saved["class_repeat"] == {"serif": 3}  # the pool kept on resume
+    assert _train(d, c, 4).exit_code == 0  # the same seed, each glyph once
+    assert not _same_weights(a, c)
+    for bad in ("serif", "serif=0", "=2", "serif=two"):
+        r = _train(d, tmp_path / "e", 2, "--class-repeat", bad)
+        assert r.exit_code == 2 and "--class-repeat" in r.output, bad
+    r = _train(d, tmp_path / "e", 2, "--class-repeat", "serif=2", "--class-repeat", "serif=3")
+    assert r.exit_code == 2
+    r = _train(d, tmp_path / "e", 2, "--class-repeat", "script=2")
+    assert r.exit_code == 1 and "no training glyphs of class 'script'" in r.output
+    assert "Traceback" not in r.output
+    assert not (tmp_path / "e").exists()
+
+
 def test_thin_repeat_training_resumes_exactly_and_draws_otherwise(stroke_data, tmp_path):
     a, b, c = (tmp_path / n for n in "abc")
     saved = _resumed_as_whole(stroke_data, a, b, 4, "--thin-repeat", "3", "--thin-px", "6")

@@ -123,6 +123,10 @@ def _given_on_command_line(given: dict, renames: dict) -> dict:
               "the raster) this many times an epoch.")
 @click.option("--thin-px", default=4.0, show_default=True, type=click.FloatRange(0),
               help="With --thin-repeat: the stroke width below which a face is thin.")
+@click.option("--class-repeat", "class_repeat", multiple=True, metavar="CLASS=K",
+              help="Draw the glyphs of faces of this class (the corpus lists' class: "
+              "sans-serif, serif, monospace, ...) K times an epoch; may be given again for "
+              "another class.")
 @click.option("--precision", type=click.Choice(["auto", "fp32", "bf16"]), default=None,
               help="The network's arithmetic: bf16 autocast (fp32 weights, optimizer and "
                    "loss), fp32, or auto (the default): bf16 on a CPU with AMX or a GPU "
@@ -156,7 +160,8 @@ def train(data, out, steps, batch, lr, loss, no_surface, alignment, templates, c
           damage, damage_mix, precision, compile_, distill, distill_weight, condition, blocks,
           passes, recipe, init, template_alpha, hidden, second, freeze_first, local, local_patch,
           local_far, local_neighbours, local_mid, local_mid_other, local_mid_maps,
-          local_mid_other_maps, local_hidden, order_weight, iou_weight, thin_repeat, thin_px):
+          local_mid_other_maps, local_hidden, order_weight, iou_weight, thin_repeat, thin_px,
+          class_repeat):
     """Train the predictor (also under torchrun --nproc_per_node=N)."""
     from glyphvec.model.checkpoint import resumed_settings
     from glyphvec.model.network import ModelConfig
@@ -197,6 +202,13 @@ def train(data, out, steps, batch, lr, loss, no_surface, alignment, templates, c
     if "thin_px" in given and thin_repeat == 1:
         raise click.UsageError("--thin-px says which faces --thin-repeat draws again: give "
                                "--thin-repeat 2 or more")
+    repeats = {}
+    for item in class_repeat:
+        name, _, k = item.rpartition("=")
+        if not name or not k.isdigit() or int(k) < 1 or name in repeats:
+            raise click.BadParameter(f"{item!r}: CLASS=K, K a whole number ≥ 1, each class "
+                                     f"once", param_hint="--class-repeat")
+        repeats[name] = int(k)
     if freeze_first and init is None and not resume:
         raise click.UsageError("--freeze-first holds a first pass fixed: give it with --init")
     mc = ModelConfig(templates=templates, coords=coords, pool=pool, condition=condition,
@@ -238,7 +250,7 @@ def train(data, out, steps, batch, lr, loss, no_surface, alignment, templates, c
                   distill_weight=distill_weight, template_alpha=template_alpha,
                   init=str(init) if init else "", freeze_first=freeze_first,
                   order_weight=order_weight, iou_weight=iou_weight,
-                  thin_repeat=thin_repeat, thin_px=thin_px)
+                  thin_repeat=thin_repeat, thin_px=thin_px, class_repeat=repeats)
     if precision:
         fields["precision"] = precision
     if recipe == "shipped":
@@ -249,7 +261,7 @@ def train(data, out, steps, batch, lr, loss, no_surface, alignment, templates, c
         # --steps, another --lr or --time-limit); the model, seed and template schedule
         # cannot change
         fixed = {"seed", "template_hold", "template_decay", "template_alpha", "freeze_first",
-                 "thin_repeat", "thin_px"}  # the data order
+                 "thin_repeat", "thin_px", "class_repeat"}  # the data order
         explicit = _given_on_command_line(
             {k: v for k, v in fields.items() if k not in fixed},
             {"time_limit": "time_limit_min", "no_surface": "surface",

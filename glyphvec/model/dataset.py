@@ -347,6 +347,17 @@ class GlyphData:
             out[group] = np.median(width[group])
         return out
 
+    def face_class(self) -> np.ndarray:
+        """Per row, its face's class as ``faces.json`` has it (the corpus list's "class":
+        sans-serif, serif, ...; "" for a face from outside the corpus lists)."""
+        face = np.empty(len(self.rows), dtype=np.int64)
+        shard = np.searchsorted(self.offsets, self.rows, side="right") - 1
+        for k in np.unique(shard):
+            at = np.nonzero(shard == k)[0]
+            face[at] = np.asarray(self.shards[int(k)]["face"][self.rows[at] - self.offsets[k]])
+        names = np.array([f.get("cls", "") for f in self.faces], dtype=object)
+        return names[face] if len(face) else np.array([], dtype=object)
+
     def get(self, i: int) -> dict:
         g = int(self.rows[i])
         k = int(np.searchsorted(self.offsets, g, side="right") - 1)

@@ -75,6 +75,9 @@ class TrainConfig:
     thin_repeat: int = 1  # each epoch draws the glyphs of thin faces (a face's median stroke
     # under `thin_px` pixels of the raster, GlyphData.face_stroke_px) this many times; 1: once
     thin_px: float = 4.0
+    class_repeat: dict = field(default_factory=dict)  # {face class: K}: each epoch draws
+    # the glyphs of faces of that class (faces.json's, GlyphData.face_class) K times, on top
+    # of `thin_repeat` (a thin face of such a class K × thin_repeat times); {}: none
     compile: bool = False  # torch.compile the network (a one-off compile of ~40 s here)
     init: str = ""  # a new run starts from this model file's weights (network.grow_from)
     init_sha256: str = ""  # ... recorded by the run: which file it was
@@ -134,12 +137,41 @@ def thin_pool(data: GlyphData, repeat: int, below_px: float) -> tuple[np.ndarray
     """The rows an epoch draws when thin faces' glyphs are drawn ``repeat`` times (faces
     whose stroke, :meth:`GlyphData.face_stroke_px`, is under ``below_px``), and how many
     rows are thin; (None, 0) with ``repeat`` 1."""
-    if repeat < 1:
-        raise GlyphvecError(f"thin repeat {repeat}: 1 or more")
-    if repeat == 1:
-        return None, 0
-    thin = np.nonzero(data.face_stroke_px() < below_px)[0]
-    return np.concatenate([np.arange(len(data))] + [thin] * (repeat - 1)), len(thin)
+    pool, _, n_thin = draw_pool(data, repeat, below_px, {})
+    return pool, n_thin
+
+
+def draw_pool(data: GlyphData, thin_repeat: int, thin_px: float,
+              class_repeat: dict) -> tuple[np.ndarray | None, np.ndarray, int]:
+    """The rows an epoch draws, how many times each row is in it, and how many rows are of
+    thin faces: a thin face's glyphs (:func:`thin_pool`) ``thin_repeat`` times, a face of
+    class ``c`` ``class_repeat[c]`` times, the two multiplied.  The pool is every row once, then the rows drawn at least
+    twice, then those drawn at least three times, ...: with thin faces alone, the pool
+    ``--thin-repeat`` has always drawn from.  The pool is None when every row is drawn
+    once."""
+    if thin_repeat < 1:
+        raise GlyphvecError(f"thin repeat {thin_repeat}: 1 or more")
+    counts = np.ones(len(data), dtype=np.int64)
+    n_thin = 0
+    if thin_repeat > 1:
+        thin = data.face_stroke_px() < thin_px
+        counts[thin] *= thin_repeat
+        n_thin = int(thin.sum())
+    if class_repeat:
+        cls = data.face_class()
+        for name, k in sorted(class_repeat.items()):
+            if int(k) != k or k < 1:
+                raise GlyphvecError(f"class repeat {name}={k}: a whole number, 1 or more")
+            if not (cls == name).any():
+                have = ", ".join(sorted({c or '""' for c in cls}))
+                raise GlyphvecError(f"no training glyphs of class {name!r} (the data has "
+                                    f"{have})", data.path)
+            counts[cls == name] *= int(k)
+    if counts.max() == 1:
+        return None, counts, n_thin
+    pool = np.concatenate([np.arange(len(data))] + [np.nonzero(counts >= j)[0]
+                                                    for j in range(2, counts.max() + 1)])
+    return pool, counts, n_thin
 
 
 def collate(items: list[dict]) -> dict:
@@ -372,7 +404,7 @@ def train(cfg: TrainConfig, resume: bool = False, progress: bool = True) -> dict
         model.freeze_first()
     model = model.to(device)
     opt = torch.optim.Adam([p for p in model.parameters() if p.requires_grad], lr=cfg.lr)
-    pool, n_thin = thin_pool(data, cfg.thin_repeat, cfg.thin_px)
+    pool, _, n_thin = draw_pool(data, cfg.thin_repeat, cfg.thin_px, cfg.class_repeat)
     batches = Batches(data, cfg.batch, cfg.seed, rank, world, pool)
     if rank == 0:  # only once the inputs are known to be good: no empty folder on bad input
         prepare_run_dir(run)
@@ -388,10 +420,14 @@ def train(cfg: TrainConfig, resume: bool = False, progress: bool = True) -> dict
         print(f"glyphvec train: {len(data)} train / {len(val)} val glyphs, "
               f"{n_params(model)} parameters, device {device}, world {world}, "
               f"from step {step}", file=sys.stderr, flush=True)
-        if pool is not None:
+        if cfg.thin_repeat > 1:
             print(f"glyphvec train: {n_thin} glyphs of faces with strokes under "
                   f"{cfg.thin_px:g} px drawn {cfg.thin_repeat}× an epoch of {batches.n}",
                   file=sys.stderr, flush=True)
+        for name, k in sorted(cfg.class_repeat.items()):
+            n_cls = int((data.face_class() == name).sum())
+            print(f"glyphvec train: {n_cls} glyphs of {name} faces drawn {k}× an epoch of "
+                  f"{batches.n}", file=sys.stderr, flush=True)
         g = max(cfg.steps - step, 0) * cfg.batch * world  # over all processes
         if g:  # a run from step 0 (--init too) starts its seed's order at its beginning
             epochs = g / batches.n  # the draws of an epoch, thin faces' repeats counted
