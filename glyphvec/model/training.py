@@ -145,10 +145,10 @@ def draw_pool(data: GlyphData, thin_repeat: int, thin_px: float,
               class_repeat: dict) -> tuple[np.ndarray | None, np.ndarray, int]:
     """The rows an epoch draws, how many times each row is in it, and how many rows are of
     thin faces: a thin face's glyphs (:func:`thin_pool`) ``thin_repeat`` times, a face of
-    class ``c`` ``class_repeat[c]`` times, the two multiplied.  The pool is every row once, then the rows drawn at least
-    twice, then those drawn at least three times, ...: with thin faces alone, the pool
-    ``--thin-repeat`` has always drawn from.  The pool is None when every row is drawn
-    once."""
+    class ``c`` ``class_repeat[c]`` times, the two multiplied.  The pool is every row once,
+    then the rows drawn at least twice, then those drawn at least three times, ...: with
+    thin faces alone, the pool ``--thin-repeat`` has always drawn from.  The pool is None
+    when every row is drawn once."""
     if thin_repeat < 1:
         raise GlyphvecError(f"thin repeat {thin_repeat}: 1 or more")
     counts = np.ones(len(data), dtype=np.int64)
