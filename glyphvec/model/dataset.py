@@ -320,18 +320,28 @@ class GlyphData:
     def __len__(self) -> int:
         return len(self.rows)
 
+    def _row_shards(self):
+        """Per shard holding rows of this split: the shard, the rows' positions in this
+        split and their rows within the shard."""
+        shard = np.searchsorted(self.offsets, self.rows, side="right") - 1
+        for k in np.unique(shard):
+            at = np.nonzero(shard == k)[0]
+            yield self.shards[int(k)], at, self.rows[at] - self.offsets[k]
+
+    def row_faces(self) -> np.ndarray:
+        """Per row, its face's index in ``faces.json``'s list (``self.faces``)."""
+        face = np.empty(len(self.rows), dtype=np.int64)
+        for sh, at, r in self._row_shards():
+            face[at] = np.asarray(sh["face"][r])
+        return face
+
     def face_stroke_px(self) -> np.ndarray:
         """Per row, its face's stroke width in raster pixels: the median over the face's
         glyphs in this split of 2 · ink area / ink boundary length (the raster at half ink;
         a stroke of width w and length L has area wL and a boundary 2L long). The boundary
         is counted in pixel edges, so a diagonal stroke reads a little thin."""
         width = np.empty(len(self.rows))
-        face = np.empty(len(self.rows), dtype=np.int64)
-        shard = np.searchsorted(self.offsets, self.rows, side="right") - 1
-        for k in np.unique(shard):
-            at = np.nonzero(shard == k)[0]
-            r = self.rows[at] - self.offsets[k]
-            sh = self.shards[int(k)]
+        for sh, at, r in self._row_shards():
             ink = np.asarray(sh["raster"][r]) > 127
             area = ink.sum((1, 2))
             edge = ((ink[:, 1:, :] != ink[:, :-1, :]).sum((1, 2))
@@ -339,7 +349,7 @@ class GlyphData:
                     + ink[:, 0, :].sum(1) + ink[:, -1, :].sum(1)
                     + ink[:, :, 0].sum(1) + ink[:, :, -1].sum(1))
             width[at] = 2 * area / np.maximum(edge, 1)
-            face[at] = np.asarray(sh["face"][r])
+        face = self.row_faces()
         out = np.empty_like(width)
         order = np.argsort(face, kind="stable")
         cuts = np.nonzero(np.diff(face[order]))[0] + 1
@@ -350,13 +360,8 @@ class GlyphData:
     def face_class(self) -> np.ndarray:
         """Per row, its face's class as ``faces.json`` has it (the corpus list's "class":
         sans-serif, serif, ...; "" for a face from outside the corpus lists)."""
-        face = np.empty(len(self.rows), dtype=np.int64)
-        shard = np.searchsorted(self.offsets, self.rows, side="right") - 1
-        for k in np.unique(shard):
-            at = np.nonzero(shard == k)[0]
-            face[at] = np.asarray(self.shards[int(k)]["face"][self.rows[at] - self.offsets[k]])
-        names = np.array([f.get("cls", "") for f in self.faces], dtype=object)
-        return names[face] if len(face) else np.array([], dtype=object)
+        names = np.array([f.get("cls", "") for f in self.faces] or [""], dtype=object)
+        return names[self.row_faces()]
 
     def get(self, i: int) -> dict:
         g = int(self.rows[i])

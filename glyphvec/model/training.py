@@ -424,8 +424,9 @@ def train(cfg: TrainConfig, resume: bool = False, progress: bool = True) -> dict
             print(f"glyphvec train: {n_thin} glyphs of faces with strokes under "
                   f"{cfg.thin_px:g} px drawn {cfg.thin_repeat}× an epoch of {batches.n}",
                   file=sys.stderr, flush=True)
+        cls = data.face_class() if cfg.class_repeat else None
         for name, k in sorted(cfg.class_repeat.items()):
-            n_cls = int((data.face_class() == name).sum())
+            n_cls = int((cls == name).sum())
             print(f"glyphvec train: {n_cls} glyphs of {name} faces drawn {k}× an epoch of "
                   f"{batches.n}", file=sys.stderr, flush=True)
         g = max(cfg.steps - step, 0) * cfg.batch * world  # over all processes
