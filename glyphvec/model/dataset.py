@@ -329,11 +329,15 @@ class GlyphData:
             yield self.shards[int(k)], at, self.rows[at] - self.offsets[k]
 
     def row_faces(self) -> np.ndarray:
-        """Per row, its face's index in ``faces.json``'s list (``self.faces``)."""
-        face = np.empty(len(self.rows), dtype=np.int64)
-        for sh, at, r in self._row_shards():
-            face[at] = np.asarray(sh["face"][r])
-        return face
+        """Per row, its face's index in ``faces.json``'s list (``self.faces``); read from
+        the shards once, then kept (the rows never change)."""
+        if getattr(self, "_faces_of_rows", None) is None:
+            face = np.empty(len(self.rows), dtype=np.int64)
+            for sh, at, r in self._row_shards():
+                face[at] = np.asarray(sh["face"][r])
+            face.setflags(write=False)
+            self._faces_of_rows = face
+        return self._faces_of_rows
 
     def face_stroke_px(self) -> np.ndarray:
         """Per row, its face's stroke width in raster pixels: the median over the face's
