@@ -4,7 +4,10 @@ units rounded to integers), the share of the source's corners (turn > 30°) with
 an on-curve point, Chamfer px and IoU (the metric), and the time per font.
 
     python bench/clean.py FONT... [--max-error 0.25] [--markdown OUT.md] [--model M]
-                          [--outputs network,--no-refine,refined,adaptive]
+                          [--outputs network,--no-refine,refined,adaptive] [--problems]
+
+--problems lists each glyph that is not clean on stderr: output, face, letter, and what
+structure.problems() says about it.
 
 Held-out faces: fonts kept outside the training corpus, e.g. Debian's fonts-lato,
 fonts-open-sans, fonts-roboto-unhinted, ... (`apt-get download` + `dpkg-deb -x`; the list
@@ -63,6 +66,8 @@ def run() -> None:
     ap.add_argument("--model", default=None, help="weights file (default: the shipped model)")
     ap.add_argument("--outputs", default="network,--no-refine,refined,adaptive",
                     help="which rows, comma-separated (network alone is the fastest)")
+    ap.add_argument("--problems", action="store_true",
+                    help="list each glyph that is not clean (output, face, letter, why)")
     args = ap.parse_args()
     pred = Predictor(args.model, "cpu")
     # "network": the model's curves, folds straightened (what `glyphvec eval --no-refine`
@@ -88,7 +93,10 @@ def run() -> None:
             a["t"].append(time.perf_counter() - t0)
             for s, cs in zip(S, out):
                 a["n"] += 1
-                a["clean"] += not problems(written_outline(cs))
+                why = problems(written_outline(cs))
+                a["clean"] += not why
+                if why and args.problems:
+                    print(f"{m}: {f.name} {s.char}: {'; '.join(why)}", file=sys.stderr)
                 h, c = corners_hit(s.outline, cs)
                 a["hit"] += h
                 a["corners"] += c

@@ -124,3 +124,28 @@ def test_ceiling_refines_the_network_loops_without_changing_them(box_font):
         assert r["kept"]["chamfer_px"] < r["one"]["chamfer_px"], ch
     # a box as "I", which its template fits: one pass fills about the box's area
     assert abs(by["I"]["area"] - 1) < 0.1
+
+
+def test_clean_lists_each_glyph_with_a_problem_only_when_asked(box_font, monkeypatch, capsys):
+    cl = load("clean")
+    # every glyph written with more than one contour (A's and B's templates have counters)
+    # made to fail the check; the others as the check finds them (the check itself is
+    # tested in test_structure.py)
+    real = cl.problems
+    monkeypatch.setattr(cl, "problems", lambda o: ["made up"] if len(o.contours) > 1
+                        else real(o))
+    for flag in ([], ["--problems"]):
+        monkeypatch.setattr("sys.argv", ["clean.py", str(box_font), "--outputs", "network",
+                                         *flag])
+        cl.run()
+        out, err = capsys.readouterr()
+        listed = [line for line in err.splitlines() if line.startswith("network: ")]
+        row = next(line for line in out.splitlines() if line.startswith("| network |"))
+        n = int(next(line for line in out.splitlines() if "glyphs;" in line)
+                .split(" faces, ")[1].split(" glyphs")[0])
+        share = float(row.split("|")[2].strip().rstrip(" %"))
+        if not flag:
+            assert listed == []
+        else:
+            assert listed and round(100 * (n - len(listed)) / n, 1) == share  # one a glyph
+            assert all(line.startswith(f"network: {box_font.name} ") for line in listed)
