@@ -92,6 +92,34 @@ def test_band_alignment_counts_only_near_the_true_outline():
         raise AssertionError("unknown region accepted")
 
 
+def test_fold_loss_counts_control_points_behind_a_curves_ends_only():
+    """Zero for curves whose control point projects onto their chord (straight or bowed,
+    whatever the bulge); the squared distance in px a control point lies behind the start
+    or past the end along the chord otherwise; absent curves count for nothing; its
+    gradient moves the control point back over the chord."""
+    seg = torch.tensor([[[[0.2, 0.5], [0.4, 0.5], [0.6, 0.5]],     # straight
+                         [[0.6, 0.5], [0.3, 0.9], [0.2, 0.5]],     # bowed, control inside
+                         [[0.1, 0.1], [0.9, 0.9], [0.5, 0.1]]]],   # absent, folded
+                       dtype=torch.float64)
+    mask = torch.tensor([[True, True, False]])
+    assert losses.fold_loss(seg, mask, 128).item() == 0
+    back = seg.clone()
+    back[0, 0, 1] = torch.tensor([0.2 - 3 / 128, 0.6], dtype=torch.float64)  # 3 px behind curve 0's start
+    f = losses.fold_loss(back, mask, 128)
+    assert math.isclose(f.item(), 3.0 ** 2 / 2, rel_tol=1e-9)  # one of 2 curves
+    past = seg.clone()
+    # 2 px past curve 1's end (its chord runs from x = 0.6 to 0.2)
+    past[0, 1, 1] = torch.tensor([0.2 - 2 / 128, 0.8], dtype=torch.float64)
+    assert math.isclose(losses.fold_loss(past, mask, 128).item(), 2.0 ** 2 / 2, rel_tol=1e-9)
+    junk = back.clone()
+    junk[0, 2, 1] = torch.tensor([5.0, 5.0])
+    assert torch.equal(losses.fold_loss(junk, mask, 128), f)
+    x = back.clone().requires_grad_(True)
+    losses.fold_loss(x, mask, 128).backward()
+    assert x.grad[0, 0, 1, 0].item() < 0  # descent moves it forward, onto the chord
+    assert x.grad[0, 2].abs().sum() == 0
+
+
 def test_order_loss_is_a_swap_of_neighbours_not_a_shift():
     """Zero when the correction keeps the points beneath, or moves them all alike; grows
     with how far a point is moved back past the next along its contour; absent curves and

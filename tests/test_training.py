@@ -863,6 +863,27 @@ def test_iou_weight_is_a_loss_term_and_resumes_exactly(tiny_data, tmp_path):
     assert r.exit_code == 2 and "--iou-weight" in r.output and not (tmp_path / "bad").exists()
 
 
+def test_fold_weight_is_a_loss_term_and_resumes_exactly(tiny_data, tmp_path):
+    """--fold-weight adds the loss on control points behind their curves' ends (logged as
+    fold, recorded in config.json), changes the weights, and a resumed run is exact."""
+    a, b, c = tmp_path / "a", tmp_path / "b", tmp_path / "c"
+    opts = ("--fold-weight", 10, "--lr", 0.05)  # a large step: the curves fold at once
+    assert _train(tiny_data, a, 4, *opts).exit_code == 0
+    assert _train(tiny_data, b, 2, *opts).exit_code == 0
+    r = _train(tiny_data, b, 4, "--resume")
+    assert r.exit_code == 0, r.output
+    assert json.loads((b / "config.json").read_text())["fold_weight"] == 10
+    assert _same_weights(a, b)
+    rows = [r for r in csv.DictReader(open(a / "log.csv")) if r["loss"]]
+    assert rows and all(float(r["fold"]) >= 0 for r in rows)
+    assert any(float(r["fold"]) > 0 for r in rows)  # an untrained network folds curves
+    assert _train(tiny_data, c, 4, "--lr", 0.05).exit_code == 0
+    assert not _same_weights(a, c)
+    assert not any(r["fold"] for r in csv.DictReader(open(c / "log.csv")))
+    r = _train(tiny_data, tmp_path / "bad", 2, "--fold-weight", -1)
+    assert r.exit_code == 2 and "--fold-weight" in r.output and not (tmp_path / "bad").exists()
+
+
 def test_iou_loss_scores_the_clean_glyph_not_the_damaged_input(tiny_data, tmp_path,
                                                                monkeypatch):
     import glyphvec.model.training as T

@@ -103,6 +103,10 @@ def _given_on_command_line(given: dict, renames: dict) -> dict:
 @click.option("--order-weight", default=0.0, show_default=True, type=click.FloatRange(0),
               help="With --local: weight of a loss on points the correction moves back past "
               "their neighbours along the contour (px²; a swap is a small fold).")
+@click.option("--fold-weight", default=0.0, show_default=True, type=click.FloatRange(0),
+              help="Weight of a loss on curves whose control point lies behind their start "
+              "or past their end along the chord (px²; such a curve runs back along itself: "
+              "a fold, or a loop crossing its neighbour).")
 @click.option("--iou-weight", default=0.0, show_default=True, type=click.FloatRange(0),
               help="Weight of a loss of 1 − IoU of the curves' fill with the clean input's "
               "(per glyph, smooth: hairlines count as the metric counts them).")
@@ -160,8 +164,8 @@ def train(data, out, steps, batch, lr, loss, no_surface, alignment, templates, c
           damage, damage_mix, precision, compile_, distill, distill_weight, condition, blocks,
           passes, recipe, init, template_alpha, hidden, second, freeze_first, local, local_patch,
           local_far, local_neighbours, local_mid, local_mid_other, local_mid_maps,
-          local_mid_other_maps, local_hidden, order_weight, iou_weight, thin_repeat, thin_px,
-          class_repeat):
+          local_mid_other_maps, local_hidden, order_weight, fold_weight, iou_weight, thin_repeat,
+          thin_px, class_repeat):
     """Train the predictor (also under torchrun --nproc_per_node=N)."""
     from glyphvec.model.checkpoint import resumed_settings
     from glyphvec.model.network import ModelConfig
@@ -249,7 +253,7 @@ def train(data, out, steps, batch, lr, loss, no_surface, alignment, templates, c
                   compile=compile_, distill=distill,
                   distill_weight=distill_weight, template_alpha=template_alpha,
                   init=str(init) if init else "", freeze_first=freeze_first,
-                  order_weight=order_weight, iou_weight=iou_weight,
+                  order_weight=order_weight, fold_weight=fold_weight, iou_weight=iou_weight,
                   thin_repeat=thin_repeat, thin_px=thin_px, class_repeat=repeats)
     if precision:
         fields["precision"] = precision

@@ -125,6 +125,23 @@ def order_loss(points, beneath, nxt, mask, res: int):
     return (back.square() * valid).sum() / valid.sum().clamp(min=1)
 
 
+def fold_loss(segments, mask, res: int):
+    """How far each curve's control point lies behind its start or past its end along its
+    chord (px², a mean over the curves that exist).  Such a quadratic runs back along
+    itself: a fold of the outline (:func:`glyphvec.geometry.structure.doubled_back`) or,
+    with its control point off the chord's line, a loop that crosses its neighbour.  The
+    network's own curves do so on about one curve in ten of held-out faces, the same
+    curves refined against the exact outline almost never (docs/training.md, thirty-first
+    session): a loss that the accurate fit does not pay."""
+    a, b, c = segments[..., 0, :], segments[..., 1, :], segments[..., 2, :]
+    ch = c - a
+    u = ch / ch.norm(dim=-1, keepdim=True).clamp_min(1.0 / res)  # a chord under a pixel:
+    # its direction is weak, and so is the loss
+    back = (torch.relu(-((b - a) * u).sum(-1)) + torch.relu(-((c - b) * u).sum(-1))) * res
+    m = mask.to(back.dtype)
+    return (back.square() * m).sum() / m.sum().clamp(min=1)
+
+
 def sample_curves(segments, n_per_curve: int = 64):
     """Points at uniform parameter steps on each curve, (B, C*n, 2): the Chamfer baseline's
     sampling (uniform in t, not in arc length, as the paper criticises)."""

@@ -12,7 +12,7 @@ from glyphvec.files import atomic_path, atomic_write_text
 LOG_FIELDS = ["step", "time_s", "loss", "surface", "alignment", "chamfer", "template",
               "template_w", "classify", "accuracy", "val_loss", "val_surface", "val_alignment",
               "val_chamfer", "val_chamfer_px", "val_accuracy", "distill", "order", "iou_loss",
-              "val_iou"]
+              "val_iou", "fold"]
 
 
 def append_log(run: Path, row: dict):

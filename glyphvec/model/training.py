@@ -70,6 +70,8 @@ class TrainConfig:
     distill_weight: float = 1.0  # weight of the point loss to its targets (canvas units²)
     order_weight: float = 0.0  # with a local correction: weight of the loss on points it
     # moves back past their neighbours (losses.order_loss, px²); 0: none
+    fold_weight: float = 0.0  # weight of the loss on curves whose control point lies
+    # behind their start or past their end along the chord (losses.fold_loss, px²); 0: none
     iou_weight: float = 0.0  # weight of 1 − IoU of the curves' fill with the clean input
     # raster's coverage (losses.fill_iou, per glyph: the metric's IoU made smooth); 0: none
     thin_repeat: int = 1  # each epoch draws the glyphs of thin faces (a face's median stroke
@@ -303,6 +305,10 @@ def compute_loss(out: dict, batch: dict, cfg: TrainConfig, step: int, grid: torc
         o = losses.order_loss(out["points"], out["beneath"], out["next"], out["mask"], res)
         terms["order"] = o.item()
         total = total + cfg.order_weight * o
+    if cfg.fold_weight:
+        f = losses.fold_loss(out["segments"], out["mask"], res)
+        terms["fold"] = f.item()
+        total = total + cfg.fold_weight * f
     if cfg.iou_weight:
         u = (1.0 - losses.fill_iou(out["segments"], out["mask"],
                                    batch.get("clean", batch["image"]))).mean()
