@@ -4,6 +4,7 @@ from __future__ import annotations
 import importlib.util
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 BENCH = Path(__file__).resolve().parent.parent / "bench"
@@ -149,3 +150,20 @@ def test_clean_lists_each_glyph_with_a_problem_only_when_asked(box_font, monkeyp
         else:
             assert listed and round(100 * (n - len(listed)) / n, 1) == share  # one a glyph
             assert all(line.startswith(f"network: {box_font.name} ") for line in listed)
+
+
+def test_fold_share_measures_what_the_fold_loss_penalises():
+    import torch
+    from glyphvec.model import losses
+    fs = load("fold_share")
+    rng = np.random.default_rng(3)
+    seg = rng.uniform(0, 1, (40, 3, 2))
+    seg[0, 2] = seg[0, 0]  # a curve with no chord
+    seg[1, 1] = 0.5 * (seg[1, 0] + seg[1, 2])  # a straight one
+    back = fs.backward_px(seg)
+    assert back[1] == 0 and (back >= 0).all() and (back > 1).any()
+    want = losses.fold_loss(torch.tensor(seg)[None], torch.ones(1, 40, dtype=torch.bool), 128)
+    assert np.mean(back ** 2) == pytest.approx(want.item(), rel=1e-9)
+    text = fs.summary({"network": np.array([0.0, 0.04, 0.5, 2.0]), "refined": np.zeros(4)})
+    assert "| network | 4 | 2 | 1 | 0.635 |" in text
+    assert "| refined | 4 | 0 | 0 | 0.000 |" in text
