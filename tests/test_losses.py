@@ -104,7 +104,8 @@ def test_fold_loss_counts_control_points_behind_a_curves_ends_only():
     mask = torch.tensor([[True, True, False]])
     assert losses.fold_loss(seg, mask, 128).item() == 0
     back = seg.clone()
-    back[0, 0, 1] = torch.tensor([0.2 - 3 / 128, 0.6], dtype=torch.float64)  # 3 px behind curve 0's start
+    # 3 px behind curve 0's start
+    back[0, 0, 1] = torch.tensor([0.2 - 3 / 128, 0.6], dtype=torch.float64)
     f = losses.fold_loss(back, mask, 128)
     assert math.isclose(f.item(), 3.0 ** 2 / 2, rel_tol=1e-9)  # one of 2 curves
     past = seg.clone()

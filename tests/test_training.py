@@ -876,7 +876,7 @@ def test_fold_weight_is_a_loss_term_and_resumes_exactly(tiny_data, tmp_path):
     assert _same_weights(a, b)
     rows = [r for r in csv.DictReader(open(a / "log.csv")) if r["loss"]]
     assert rows and all(float(r["fold"]) >= 0 for r in rows)
-    assert any(float(r["fold"]) > 0 for r in rows)  # an untrained network folds curves
+    assert any(float(r["fold"]) > 0 for r in rows)  # the large step folds some curves
     assert _train(tiny_data, c, 4, "--lr", 0.05).exit_code == 0
     assert not _same_weights(a, c)
     assert not any(r["fold"] for r in csv.DictReader(open(c / "log.csv")))
