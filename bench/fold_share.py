@@ -16,6 +16,7 @@ import sys
 from pathlib import Path
 
 import numpy as np
+import torch
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
@@ -25,16 +26,14 @@ from glyphvec.constants import RES  # noqa: E402
 from glyphvec.errors import GlyphvecError  # noqa: E402
 from glyphvec.inputs.canvas import sample_letters  # noqa: E402
 from glyphvec.inputs.fonts import FontSource  # noqa: E402
+from glyphvec.model.losses import run_back_px  # noqa: E402
 
 
 def backward_px(seg: np.ndarray) -> np.ndarray:
     """(N, 3, 2) quadratics on the canvas → (N,) how far each control point lies behind
-    the start or past the end along the chord, px (0 where it projects onto the chord);
-    the same quantity as losses.fold_loss before it is squared."""
-    a, b, c = seg[:, 0], seg[:, 1], seg[:, 2]
-    ch = c - a
-    u = ch / np.maximum(np.linalg.norm(ch, axis=1), 1.0 / RES)[:, None]
-    return (np.maximum(-((b - a) * u).sum(1), 0) + np.maximum(-((c - b) * u).sum(1), 0)) * RES
+    the start or past the end along the chord, px: losses.run_back_px, what
+    losses.fold_loss squares."""
+    return run_back_px(torch.from_numpy(np.asarray(seg, dtype=np.float64)), RES).numpy()
 
 
 def summary(rows: dict[str, np.ndarray]) -> str:

@@ -308,6 +308,7 @@ class GlyphData:
             self.shards.append({n: np.load(d / f"{n}.npy", mmap_mode="r") for n in
                                 ("raster", "field", "points", "letter", "face", "transform")})
         self.alphabet = self.meta["alphabet"]
+        self._faces_of_rows = None  # row_faces(), read once
         self.distill = None
         if distill:
             d = self.path / "distill" / distill
@@ -331,7 +332,7 @@ class GlyphData:
     def row_faces(self) -> np.ndarray:
         """Per row, its face's index in ``faces.json``'s list (``self.faces``); read from
         the shards once, then kept (the rows never change)."""
-        if getattr(self, "_faces_of_rows", None) is None:
+        if self._faces_of_rows is None:
             face = np.empty(len(self.rows), dtype=np.int64)
             for sh, at, r in self._row_shards():
                 face[at] = np.asarray(sh["face"][r])

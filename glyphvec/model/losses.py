@@ -125,19 +125,26 @@ def order_loss(points, beneath, nxt, mask, res: int):
     return (back.square() * valid).sum() / valid.sum().clamp(min=1)
 
 
-def fold_loss(segments, mask, res: int):
-    """How far each curve's control point lies behind its start or past its end along its
-    chord (px², a mean over the curves that exist).  Such a quadratic runs back along
-    itself: a fold of the outline (:func:`glyphvec.geometry.structure.doubled_back`) or,
-    with its control point off the chord's line, a loop that crosses its neighbour.  The
-    network's own curves do so on about one curve in ten of held-out faces, the same
-    curves refined against the exact outline almost never (docs/training.md, thirty-first
-    session): a loss that the accurate fit does not pay."""
+def run_back_px(segments, res: int):
+    """(..., 3, 2) quadratics → (...) how far each control point lies behind its curve's
+    start or past its end along the chord, px (0 where it projects onto the chord).  A
+    chord under a pixel has a weak direction, and the distance is scaled down with it."""
     a, b, c = segments[..., 0, :], segments[..., 1, :], segments[..., 2, :]
     ch = c - a
-    u = ch / ch.norm(dim=-1, keepdim=True).clamp_min(1.0 / res)  # a chord under a pixel:
-    # its direction is weak, and so is the loss
-    back = (torch.relu(-((b - a) * u).sum(-1)) + torch.relu(-((c - b) * u).sum(-1))) * res
+    u = ch / ch.norm(dim=-1, keepdim=True).clamp_min(1.0 / res)
+    return (torch.relu(-((b - a) * u).sum(-1)) + torch.relu(-((c - b) * u).sum(-1))) * res
+
+
+def fold_loss(segments, mask, res: int):
+    """How far each curve's control point lies behind its start or past its end along its
+    chord (:func:`run_back_px`, squared: px², a mean over the curves that exist).  Such a
+    quadratic runs back along itself: a fold of the outline
+    (:func:`glyphvec.geometry.structure.doubled_back`) or, with its control point off the
+    chord's line, a loop that crosses its neighbour.  The network's own curves do so on
+    about one curve in ten of held-out faces, the same curves refined against the exact
+    outline almost never (docs/training.md, thirty-first session): a loss that the
+    accurate fit does not pay."""
+    back = run_back_px(segments, res)
     m = mask.to(back.dtype)
     return (back.square() * m).sum() / m.sum().clamp(min=1)
 
