@@ -12,7 +12,8 @@ from glyphvec.geometry.curves import CurveSet, Topology
 from glyphvec.geometry.metrics import chamfer_px
 from glyphvec.geometry.fitting import untangled
 from glyphvec.geometry.structure import cusps, problems
-from glyphvec.geometry.untangle import MAX_LOOP_PX, crossings, piece, unhook
+from glyphvec.geometry.untangle import (MAX_LOOP_PX, MAX_THIN_LOOP_PX, STUB_PX, crossings,
+                                        piece, unhook)
 
 
 def _straight(points):
@@ -108,6 +109,70 @@ def test_a_long_crossing_is_a_wrong_shape_and_is_left_as_it_is():
     cs = _cs(_straight(big))
     assert any("folds or crosses" in p for p in problems(cs.outline()))
     assert untangled(cs) is cs
+
+
+def _hairpin(width, far=0.98):
+    """A box whose right edge runs out to the right as far as ``far`` and back, ``width``
+    (canvas units) below the way out, then turns up across it at x ≈ 0.857: a loop
+    longer than MAX_LOOP_PX (31 px as drawn) whose ink is a sliver when ``width`` is
+    small."""
+    return _cs(_straight([(0.2, 0.2), (0.8, 0.2), (0.8, 0.49), (far, 0.49),
+                          (far, 0.49 - width), (0.86, 0.49 - width), (0.84, 0.52),
+                          (0.8, 0.8), (0.2, 0.8)]))
+
+
+def test_a_thin_loop_is_a_fold_and_is_cut_up_to_a_length():
+    cs = _hairpin(0.002)  # 0.26 px apart, out and back 2 × 16 px from the crossing
+    assert 2 * (0.98 - 0.857) * 128 > MAX_LOOP_PX
+    assert "contour 0 folds or crosses itself" in problems(cs.outline())
+    assert len(crossings(cs.segments)) == 1
+    out = untangled(cs)
+    assert problems(out.outline()) == []
+    assert out.topology == cs.topology
+    for k in (0, 1, 2, 7, 8):  # the box and the edge into the loop start where they did
+        np.testing.assert_array_equal(out.points[k, 0], cs.points[k, 0])
+    # nothing is left past the crossing: the cut took the loop, a sliver of ink
+    assert out.points[:, 0, 0].max() < 0.86 and cs.points[:, 0, 0].max() == 0.98
+    # the same loop 2.6 px wide holds ink: a piece of the letter, left as it is
+    wide = _hairpin(0.02)
+    assert any("folds or crosses" in p for p in problems(wide.outline()))
+    assert untangled(wide) is wide
+    # and as thin but twice MAX_THIN_LOOP_PX long it can trace a part of the letter
+    long = _hairpin(0.002, far=0.857 + MAX_THIN_LOOP_PX / 128)
+    assert any("folds or crosses" in p for p in problems(long.outline()))
+    assert untangled(long) is long
+
+
+#: contour 0 of a Q as the network drew it for one held-out face (Cabin), pixels at 128²:
+#: two small loops where the tail leaves the bowl, the first crossing 0.2 px before the end
+#: of curve 4, which then turns back along curve 5
+CABIN_Q = np.array([
+    [31.4, 24.29, 14.37, 40.51], [15.63, 67.84, 15.22, 77.73], [22.02, 91.59, 31.03, 106.71],
+    [46.46, 112.79, 73.84, 116.93], [79.49, 112.79, 83.2, 111.51], [79.23, 112.9, 93.86, 106.68],
+    [90.12, 106.89, 105.44, 114.25], [107.7, 108.85, 110.87, 105.31],
+    [106.96, 100.91, 102.78, 98.47], [102.58, 97.8, 105.4, 91.74], [108.22, 85.68, 112.3, 76.34],
+    [112.85, 67.18, 111.06, 55.84], [109.28, 44.5, 105.0, 25.34], [79.75, 15.04, 74.62, 13.08],
+    [64.16, 12.85, 47.22, 11.99]]).reshape(-1, 2, 2) / 128
+
+
+def test_a_stub_left_where_a_loop_is_cut_goes_and_its_neighbour_meets_the_crossing():
+    cs = _cs(CABIN_Q)
+    assert problems(cs.outline()) == ["contour 0: doubles back over a neighbour at point 5",
+                                      "contour 0 folds or crosses itself"]
+    (u1, u2), _ = crossings(cs.segments)
+    assert int(u1) == 3 and int(u2) == 4 and (1 - u2 % 1) * np.linalg.norm(
+        CABIN_Q[5, 0] - CABIN_Q[4, 0]) * 128 < STUB_PX  # what stays of curve 4: a stub
+    out = untangled(cs)
+    assert problems(out.outline()) == []
+    assert out.topology == cs.topology
+    # no curve is left as short as the stub, and point 5 (where it met curve 5) moved
+    # to the crossing, less than STUB_PX away
+    chord = np.linalg.norm(out.segments[:, 2] - out.segments[:, 0], axis=1) * 128
+    assert chord.min() > 1.0
+    assert 0 < np.linalg.norm(out.points[5, 0] - cs.points[5, 0]) * 128 < STUB_PX
+    # the bowl away from the tail is where it was
+    np.testing.assert_array_equal(out.points[7:], cs.points[7:])
+    np.testing.assert_array_equal(out.points[:3], cs.points[:3])
 
 
 def test_a_clean_glyph_comes_back_as_it_is():

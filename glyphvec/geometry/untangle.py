@@ -14,9 +14,13 @@ Casteljau), so the outline is the one drawn less the loop, with a corner on a po
 the two meet.  The contour keeps its number of curves and its order (curves the loop held
 become pieces of its neighbours), so correspondence with the template survives: index,
 interpolation and exploration still compare curve k with curve k.  Only a loop whose
-length is at most ``MAX_LOOP_PX`` is cut; a long crossing (two arms of a K laid over each
+length is at most ``MAX_LOOP_PX``, or at most ``MAX_THIN_LOOP_PX`` while it holds no more
+ink than a strip ``THIN_LOOP_PX`` wide along it (a thin loop: the contour runs out and
+back along itself, a fold), is cut; a long crossing (two arms of a K laid over each
 other) is a wrong shape, not a fold, and stays for the checks to report, and a longer
-loop of a thin or decorative face can be a piece of the letter drawn crossed.
+loop of a thin or decorative face can be a piece of the letter drawn crossed.  Where what
+stays of a curve at the crossing is a stub under ``STUB_PX`` (it would turn back at the
+next point), the stub goes and its neighbour's end moves to the crossing instead.
 
 A hook (a curve that runs on past the point by at most ``HOOK_PX`` before it turns back
 to it) is undone: its control point moved back along its chord until the curve meets the
@@ -39,6 +43,15 @@ MAX_LOOP_PX = 10.0
 #: (pixels at 128², along its chord): within a pixel of the raster the network sees; a
 #: longer one can be a spike of the letter's own (a thin face's Q tail: 1.7 px)
 HOOK_PX = 1.0
+#: a longer loop is cut when its area is at most this many pixels times its length (its
+#: mean width, pixels at 128²): a fold the network drew out and back along itself, whose
+#: ink a filled render cannot show; a hairline stroke is 1 px wide or more
+THIN_LOOP_PX = 0.25
+#: ... and at most this long (pixels at 128²): a thin loop longer still can trace a part of
+#: the letter (a decorative face's rule, 148 px), which a cut leaves with no outline near it
+MAX_THIN_LOOP_PX = 40.0
+#: what stays of a curve at a cut shorter than this (pixels at 128²) is a stub, and goes
+STUB_PX = 0.5
 #: at most this many loops cut from one contour
 MAX_CUTS = 4
 
@@ -86,6 +99,17 @@ def _length(P: np.ndarray, u1: float, u2: float, k: int = FLATTEN) -> float:
     return float(np.linalg.norm(np.diff(P[idx], axis=0), axis=1).sum())
 
 
+def _area(P: np.ndarray, u1: float, u2: float, k: int = FLATTEN) -> float:
+    """Area enclosed by the contour from position ``u1`` forward to ``u2`` (a loop whose
+    ends meet at a crossing), along its flattening ``P``: the shoelace of its points."""
+    idx = np.arange(int(np.floor(u1 * k)) + 1, int(np.floor(u2 * k)) + 1) % len(P)
+    q = P[idx]
+    if len(q) < 3:
+        return 0.0
+    x, y = q[:, 0], q[:, 1]
+    return 0.5 * abs(float(x @ np.roll(y, -1) - y @ np.roll(x, -1)))
+
+
 def _exact(seg: np.ndarray, u1: float, u2: float) -> tuple[float, float]:
     """The crossing of the flattening made the curves' own (Newton, each position held
     in its curve); the flattening's where Newton goes further than a sample from it (to
@@ -108,11 +132,13 @@ def _exact(seg: np.ndarray, u1: float, u2: float) -> tuple[float, float]:
     return u1, u2
 
 
-def _cut(seg: np.ndarray, u1: float, u2: float) -> np.ndarray | None:
+def _cut(seg: np.ndarray, u1: float, u2: float, res: int = RES) -> np.ndarray | None:
     """The contour's (n, 2, 2) start and control points with the part from ``u1`` forward
     to ``u2`` cut out, or None where both lie on one curve.  The curves from the one at
     ``u1`` to the one at ``u2`` are refilled with the two pieces that stay, each split in
-    parameter into as many curves as its share of their length."""
+    parameter into as many curves as its share of their length; a piece shorter than
+    ``STUB_PX`` gets none, and the point where it met its neighbour moves to the
+    crossing."""
     n = len(seg)
     i, j = int(np.floor(u1)) % n, int(np.floor(u2)) % n
     m = (j - i) % n
@@ -124,6 +150,13 @@ def _cut(seg: np.ndarray, u1: float, u2: float) -> np.ndarray | None:
     la, lb = (float(np.linalg.norm(p[2] - p[0])) + 1e-12 for p in (A, B))
     na = int(np.clip(round((m + 1) * la / (la + lb)), 1, m))
     out = seg[:, :2].copy()
+    if (j + 1) % n != i and min(la, lb) * res < STUB_PX:  # the stub goes
+        if lb <= la:
+            na = m + 1
+            out[(j + 1) % n, 0] = A[2]  # the next curve starts at the crossing
+        else:
+            na = 0
+            # the curve before ends there: B's pieces start there, below
     q = i
     for p, cnt in ((A, na), (B, m + 1 - na)):
         for r in range(cnt):
@@ -135,8 +168,9 @@ def _cut(seg: np.ndarray, u1: float, u2: float) -> np.ndarray | None:
 def cut_loops(seg: np.ndarray, max_px: float = MAX_LOOP_PX, res: int = RES
               ) -> np.ndarray | None:
     """(n, 3, 2) closed chain → its (n, 2, 2) points with each loop of at most ``max_px``
-    cut out at its crossing (the outermost first, so loops within it go with it), or
-    None where there is none."""
+    long, or thin (at most ``THIN_LOOP_PX`` wide on average) and at most
+    ``MAX_THIN_LOOP_PX`` long, cut out at its crossing (the outermost first, so loops
+    within it go with it), or None where there is none."""
     n = len(seg)
     nxt = (np.arange(n) + 1) % n
     pts, cut = seg[:, :2].copy(), False
@@ -146,11 +180,13 @@ def cut_loops(seg: np.ndarray, max_px: float = MAX_LOOP_PX, res: int = RES
         for u1, u2 in crossings(s):
             fwd, back = _length(P, u1, u2), _length(P, u2, u1 + n)
             size, a, b = (fwd, u1, u2) if fwd <= back else (back, u2, u1 + n)
-            if size * res <= max_px and (best is None or size > best[0]):
+            thin = (size * res <= MAX_THIN_LOOP_PX
+                    and _area(P, a, b) * res * res <= THIN_LOOP_PX * size * res)
+            if (size * res <= max_px or thin) and (best is None or size > best[0]):
                 best = (size, a, b)
         if best is None:
             break
-        new = _cut(s, *_exact(s, best[1], best[2]))
+        new = _cut(s, *_exact(s, best[1], best[2]), res=res)
         if new is None:
             break
         pts, cut = new, True
