@@ -85,6 +85,39 @@ def test_a_hook_that_turns_back_along_the_next_curve_is_undone():
     assert changed.tolist() == [1]
 
 
+def _flicked(back_px):
+    """A box whose right edge, 42 px long, ends at the top right corner heading right: its
+    control point ``back_px`` pixels left of the corner, at the corner's height; the top
+    edge leaves the corner heading left (an F's crossbar as the network drew it for one
+    held-out face, Open Sans)."""
+    corner = np.array([0.7, 0.475])
+    return _cs(np.array([[[0.2, 0.8], [0.45, 0.8]],
+                         [[0.7, 0.8], corner - [back_px / 128, -0.0002]],
+                         [corner, [0.45, 0.475]],
+                         [[0.2, 0.475], [0.2, 0.6375]]]))
+
+
+def test_a_flick_at_a_corner_is_made_straight():
+    cs = _flicked(0.3)
+    assert problems(cs.outline()) == ["contour 0: doubles back over a neighbour at point 2"]
+    out = untangled(cs)
+    assert problems(out.outline()) == []
+    np.testing.assert_array_equal(out.points[:, 0], cs.points[:, 0])  # no point moved
+    changed = np.nonzero(np.any(out.points != cs.points, axis=(1, 2)))[0]
+    assert changed.tolist() == [1]
+    a, b, e = out.segments[1]
+    np.testing.assert_allclose(b, 0.5 * (a + e))
+    # the curve moved by under half a pixel: it was nearly straight
+    t = np.linspace(0, 1, 201)[:, None]
+    was = (1 - t) ** 2 * cs.segments[1, 0] + 2 * t * (1 - t) * cs.segments[1, 1] \
+        + t ** 2 * cs.segments[1, 2]
+    assert np.abs(was[:, 0] - 0.7).max() * 128 < 0.5
+    # a control point 3 px from the corner turns the edge there on purpose: left as it is
+    far = _flicked(3.0)
+    assert problems(far.outline()) == ["contour 0: doubles back over a neighbour at point 2"]
+    assert untangled(far) is far
+
+
 def test_a_long_spike_of_the_letter_is_not_a_hook():
     # a curve that runs 6.7 px on past its end before it comes back, and the next curve
     # leaving that end the way it came: a spike drawn on purpose, left as it is

@@ -24,7 +24,10 @@ next point), the stub goes and its neighbour's end moves to the crossing instead
 
 A hook (a curve that runs on past the point by at most ``HOOK_PX`` before it turns back
 to it) is undone: its control point moved back along its chord until the curve meets the
-point square to its chord, so that it no longer runs on and keeps its bulge.
+point square to its chord, so that it no longer runs on and keeps its bulge.  A flick (a
+nearly straight curve whose control point lies within ``HOOK_PX`` of the point, so that
+its last fraction of a pixel turns back against the next curve: an F's crossbar corner)
+is made straight.
 """
 from __future__ import annotations
 
@@ -211,11 +214,15 @@ def unhook(seg: np.ndarray, max_px: float = HOOK_PX, res: int = RES) -> np.ndarr
     turns back on itself (:func:`glyphvec.geometry.structure.cusps`), the curve whose end
     (or start) runs on past that point along its chord, by at most ``max_px``, no longer
     doing so: its control point moved along the chord until the curve meets the point
-    square to its chord, keeping its bulge; None where there is none."""
+    square to its chord, keeping its bulge; None where there is none.  Where neither curve
+    runs on, a curve whose control point lies within ``max_px`` of that point and of its
+    chord's line (a flick: a nearly straight curve whose last fraction of a pixel turns
+    back against its neighbour) is made straight, which moves it by at most half that."""
     at = np.nonzero(cusps(seg))[0]
     pts = seg[:, :2].copy()
     n, done = len(seg), False
     for k in at:
+        undone = False
         for c, end in (((k - 1) % n, True), (k, False)):
             over = overshoot(seg[c], end)
             if 0.0 < over * res <= max_px:
@@ -224,5 +231,19 @@ def unhook(seg: np.ndarray, max_px: float = HOOK_PX, res: int = RES) -> np.ndarr
                 back = (e - b) @ u if end else (b - a) @ u  # < 0: its tangent runs back
                 if back < 0:
                     pts[c, 1] = b + back * u if end else b - back * u
-                    done = True
+                    done = undone = True
+        if undone:
+            continue
+        for c, end in (((k - 1) % n, True), (k, False)):
+            a, b, e = seg[c]
+            ch = e - a
+            L = float(np.linalg.norm(ch))
+            if L * res <= 2 * max_px:
+                continue  # a short curve: its control sets its direction, not a flick
+            off = abs(float((b - a)[0] * ch[1] - (b - a)[1] * ch[0])) / L  # from the line
+            near = float(np.linalg.norm(b - (e if end else a)))
+            if near * res <= max_px and off * res <= max_px:
+                pts[c, 1] = 0.5 * (a + e)
+                done = True
+                break
     return pts if done else None
