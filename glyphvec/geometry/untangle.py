@@ -183,9 +183,10 @@ def cut_loops(seg: np.ndarray, max_px: float = MAX_LOOP_PX, res: int = RES
         for u1, u2 in crossings(s):
             fwd, back = _length(P, u1, u2), _length(P, u2, u1 + n)
             size, a, b = (fwd, u1, u2) if fwd <= back else (back, u2, u1 + n)
-            thin = (size * res <= MAX_THIN_LOOP_PX
-                    and _area(P, a, b) * res * res <= THIN_LOOP_PX * size * res)
-            if (size * res <= max_px or thin) and (best is None or size > best[0]):
+            if best is not None and size <= best[0]:
+                continue
+            if size * res <= max_px or (size * res <= MAX_THIN_LOOP_PX and  # a thin loop
+                                        _area(P, a, b) * res <= THIN_LOOP_PX * size):
                 best = (size, a, b)
         if best is None:
             break
