@@ -166,6 +166,12 @@ def test_a_thin_loop_is_a_fold_and_is_cut_up_to_a_length():
         np.testing.assert_array_equal(out.points[k, 0], cs.points[k, 0])
     # nothing is left past the crossing: the cut took the loop, a sliver of ink
     assert out.points[:, 0, 0].max() < 0.86 and cs.points[:, 0, 0].max() == 0.98
+    # its sides 0.9 px apart (0.40 px of ink along it on average): under a pixel, still a
+    # fold, cut the same way
+    near = _hairpin(0.007)
+    assert "contour 0 folds or crosses itself" in problems(near.outline())
+    out = untangled(near)
+    assert problems(out.outline()) == [] and out.points[:, 0, 0].max() < 0.86
     # the same loop 2.6 px wide holds ink: a piece of the letter, left as it is
     wide = _hairpin(0.02)
     assert any("folds or crosses" in p for p in problems(wide.outline()))

@@ -48,8 +48,11 @@ MAX_LOOP_PX = 10.0
 HOOK_PX = 1.0
 #: a longer loop is cut when its area is at most this many pixels times its length (its
 #: mean width, pixels at 128²): a fold the network drew out and back along itself, whose
-#: ink a filled render cannot show; a hairline stroke is 1 px wide or more
-THIN_LOOP_PX = 0.25
+#: ink a filled render cannot show.  A hairpin's mean width is about half the gap between
+#: its sides, so this cuts one whose sides are under a pixel apart; a hairline stroke is
+#: 1 px wide or more.  (0.25 until issue 19's thirty-third session, which left Quicksand's
+#: Q counter, a 34 px loop 0.39 px wide, crossing itself; docs/accuracy.md, structure.)
+THIN_LOOP_PX = 0.5
 #: ... and at most this long (pixels at 128²): a thin loop longer still can trace a part of
 #: the letter (a decorative face's rule, 148 px), which a cut leaves with no outline near it
 MAX_THIN_LOOP_PX = 40.0
