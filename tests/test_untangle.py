@@ -10,6 +10,7 @@ import numpy as np
 from glyphvec.apps.refine import refined
 from glyphvec.geometry.curves import CurveSet, Topology
 from glyphvec.geometry.metrics import chamfer_px
+from glyphvec.geometry.outline import eval_quad
 from glyphvec.geometry.fitting import untangled
 from glyphvec.geometry.structure import cusps, problems
 from glyphvec.geometry.untangle import (MAX_LOOP_PX, MAX_THIN_LOOP_PX, STUB_PX, crossings,
@@ -108,9 +109,7 @@ def test_a_flick_at_a_corner_is_made_straight():
     a, b, e = out.segments[1]
     np.testing.assert_allclose(b, 0.5 * (a + e))
     # the curve moved by under half a pixel: it was nearly straight
-    t = np.linspace(0, 1, 201)[:, None]
-    was = (1 - t) ** 2 * cs.segments[1, 0] + 2 * t * (1 - t) * cs.segments[1, 1] \
-        + t ** 2 * cs.segments[1, 2]
+    was = eval_quad(cs.segments[1:2], np.linspace(0, 1, 201)[None])[0]
     assert np.abs(was[:, 0] - 0.7).max() * 128 < 0.5
     # a control point 3 px from the corner turns the edge there on purpose: left as it is
     far = _flicked(3.0)

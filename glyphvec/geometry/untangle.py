@@ -226,8 +226,9 @@ def unhook(seg: np.ndarray, max_px: float = HOOK_PX, res: int = RES) -> np.ndarr
     pts = seg[:, :2].copy()
     n, done = len(seg), False
     for k in at:
+        ends = (((k - 1) % n, True), (k, False))  # the curve into the point, the one out
         undone = False
-        for c, end in (((k - 1) % n, True), (k, False)):
+        for c, end in ends:
             over = overshoot(seg[c], end)
             if 0.0 < over * res <= max_px:
                 a, b, e = seg[c]
@@ -236,18 +237,23 @@ def unhook(seg: np.ndarray, max_px: float = HOOK_PX, res: int = RES) -> np.ndarr
                 if back < 0:
                     pts[c, 1] = b + back * u if end else b - back * u
                     done = undone = True
-        if undone:
-            continue
-        for c, end in (((k - 1) % n, True), (k, False)):
-            a, b, e = seg[c]
-            ch = e - a
-            L = float(np.linalg.norm(ch))
-            if L * res <= 2 * max_px:
-                continue  # a short curve: its control sets its direction, not a flick
-            off = abs(float((b - a)[0] * ch[1] - (b - a)[1] * ch[0])) / L  # from the line
-            near = float(np.linalg.norm(b - (e if end else a)))
-            if near * res <= max_px and off * res <= max_px:
-                pts[c, 1] = 0.5 * (a + e)
-                done = True
-                break
+        flick = None if undone else next(
+            (c for c, end in ends if _flick(seg[c], end, max_px, res)), None)
+        if flick is not None:
+            pts[flick, 1] = 0.5 * (seg[flick, 0] + seg[flick, 2])
+            done = True
     return pts if done else None
+
+
+def _flick(curve: np.ndarray, end: bool, max_px: float, res: int) -> bool:
+    """Whether the (3, 2) quadratic is a flick at its end (``end``) or start: longer than
+    ``2 * max_px`` pixels, its control point within ``max_px`` of that point and of its
+    chord's line, so that only its last fraction of a pixel turns."""
+    a, b, e = curve
+    ch = e - a
+    L = float(np.linalg.norm(ch))
+    if L * res <= 2 * max_px:
+        return False  # a short curve: its control sets its direction, not a flick
+    off = abs(float((b - a)[0] * ch[1] - (b - a)[1] * ch[0])) / L  # from the line
+    near = float(np.linalg.norm(b - (e if end else a)))
+    return near * res <= max_px and off * res <= max_px
