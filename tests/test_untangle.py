@@ -14,7 +14,7 @@ from glyphvec.geometry.outline import eval_quad
 from glyphvec.geometry.fitting import untangled
 from glyphvec.geometry.structure import cusps, problems
 from glyphvec.geometry.untangle import (MAX_LOOP_PX, MAX_THIN_LOOP_PX, STUB_PX, crossings,
-                                        piece, unhook)
+                                        fill_change, piece, unhook)
 
 
 def _straight(points):
@@ -179,6 +179,34 @@ def test_a_thin_loop_is_a_fold_and_is_cut_up_to_a_length():
     long = _hairpin(0.002, far=0.857 + MAX_THIN_LOOP_PX / 128)
     assert any("folds or crosses" in p for p in problems(long.outline()))
     assert untangled(long) is long
+
+
+def test_a_loop_that_lies_in_the_glyphs_ink_is_cut_however_wide():
+    # the wide hairpin of the test above as the counter of a box whose ink covers it (a Q's
+    # counter run out into its bowl and back, as the network draws Quicksand's): the loop
+    # is ink with or without it, so a filled render cannot show it, and it is cut
+    outer = _straight([(0.02, 0.02), (0.02, 0.995), (0.995, 0.995), (0.995, 0.02)])
+    wide = _hairpin(0.02)
+    cs = _cs(outer, wide.points)
+    assert problems(cs.outline()) == ["contour 1 folds or crosses itself"]
+    out = untangled(cs)
+    assert problems(out.outline()) == [] and out.topology == cs.topology
+    np.testing.assert_array_equal(out.points[:4], outer)  # the box is where it was
+    assert out.points[4:, 0, 0].max() < 0.86  # nothing is left past the crossing
+    assert fill_change(cs.segments[4:], out.segments[4:], [cs.segments[:4]]) < 0.05
+    # and so is one longer than a thin loop may be (MAX_THIN_LOOP_PX), in a wider box
+    long = _hairpin(0.02, far=0.857 + MAX_THIN_LOOP_PX / 128)
+    wider = _cs(_straight([(0.02, 0.02), (0.02, 0.995), (1.25, 0.995), (1.25, 0.02)]),
+                long.points)
+    assert problems(wider.outline()) == ["contour 1 folds or crosses itself"]
+    out = untangled(wider)
+    assert problems(out.outline()) == [] and out.points[4:, 0, 0].max() < 0.86
+    # the same counter where the box runs the other way: the loop is paper between two
+    # inked sides, which a cut would fill (41 px² of ink), so it stays
+    same = _cs(_straight([(0.02, 0.02), (0.995, 0.02), (0.995, 0.995), (0.02, 0.995)]),
+               wide.points)
+    assert any("folds or crosses" in p for p in problems(same.outline()))
+    assert untangled(same) is same
 
 
 #: contour 0 of a Q as the network drew it for one held-out face (Cabin), pixels at 128²:

@@ -613,6 +613,7 @@ def _untangled(cs: CurveSet) -> CurveSet:
     if not (turned | ~simple).any():
         return cs
     pts, base = cs.points.copy(), 0
+    starts = np.cumsum((0,) + tuple(cs.topology.loop_sizes[:-1]))
     for li, n in enumerate(cs.topology.loop_sizes):
         sl = slice(base, base + n)
         base += n
@@ -620,7 +621,9 @@ def _untangled(cs: CurveSet) -> CurveSet:
             continue
         local = (np.arange(n) + 1) % n
         own = seg[sl]
-        cut = untangle.cut_loops(own)
+        others = [segments_from_points(pts[b:b + m], (np.arange(m) + 1) % m)
+                  for b, m in zip(starts, cs.topology.loop_sizes) if b != sl.start]
+        cut = untangle.cut_loops(own, others=others)
         if cut is not None:
             own = segments_from_points(cut, local)
             back = doubled_back(own)  # a piece of a hook can run back along its chord

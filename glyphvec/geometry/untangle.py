@@ -16,11 +16,14 @@ become pieces of its neighbours), so correspondence with the template survives: 
 interpolation and exploration still compare curve k with curve k.  Only a loop whose
 length is at most ``MAX_LOOP_PX``, or at most ``MAX_THIN_LOOP_PX`` while it holds no more
 ink than a strip ``THIN_LOOP_PX`` wide along it (a thin loop: the contour runs out and
-back along itself, a fold), is cut; a long crossing (two arms of a K laid over each
-other) is a wrong shape, not a fold, and stays for the checks to report, and a longer
-loop of a thin or decorative face can be a piece of the letter drawn crossed.  Where what
-stays of a curve at the crossing is a stub under ``STUB_PX`` (it would turn back at the
-next point), the stub goes and its neighbour's end moves to the crossing instead.
+back along itself, a fold), or of any length where cutting it changes the glyph's fill
+by no more than ``HIDDEN_PX2`` (a loop that lies in the glyph's ink, a Q's counter run
+out into its bowl and back: the two fills rendered and compared), is cut; a long
+crossing (two arms of a K laid over each other) is a wrong shape, not a fold, and stays
+for the checks to report, and a longer loop of a thin or decorative face can be a piece
+of the letter drawn crossed.  Where what stays of a curve at the crossing is a stub
+under ``STUB_PX`` (it would turn back at the next point), the stub goes and its
+neighbour's end moves to the crossing instead.
 
 A hook (a curve that runs on past the point by at most ``HOOK_PX`` before it turns back
 to it) is undone: its control point moved back along its chord until the curve meets the
@@ -35,7 +38,8 @@ import numpy as np
 
 from glyphvec.constants import RES
 from glyphvec.geometry.curves import segments_from_points
-from glyphvec.geometry.outline import eval_quad
+from glyphvec.geometry.outline import Outline, eval_quad
+from glyphvec.geometry.raster import coverage
 from glyphvec.geometry.structure import FLATTEN, _ring, cusps  # the check's flattening
 
 #: the longest loop cut out (its length along the contour, pixels at 128²): points a pixel
@@ -56,6 +60,11 @@ THIN_LOOP_PX = 0.5
 #: ... and at most this long (pixels at 128²): a thin loop longer still can trace a part of
 #: the letter (a decorative face's rule, 148 px), which a cut leaves with no outline near it
 MAX_THIN_LOOP_PX = 40.0
+#: a loop of any length is cut when cutting it changes the glyph's fill by at most this
+#: (pixels² at 128²: one pixel of the raster the network sees): a loop that lies in the
+#: glyph's ink, as where a Q's counter runs out into its bowl and back (Quicksand's, 34–40
+#: px; Mukta ExtraBold's, 53 px, 2 px wide), which a filled render cannot show at all
+HIDDEN_PX2 = 1.0
 #: what stays of a curve at a cut shorter than this (pixels at 128²) is a stub, and goes
 STUB_PX = 0.5
 #: at most this many loops cut from one contour
@@ -171,12 +180,31 @@ def _cut(seg: np.ndarray, u1: float, u2: float, res: int = RES) -> np.ndarray | 
     return out
 
 
-def cut_loops(seg: np.ndarray, max_px: float = MAX_LOOP_PX, res: int = RES
+#: how much finer than the canvas :func:`fill_change` renders (4: a sixteenth of a pixel)
+FILL_SUPERSAMPLE = 4
+
+
+def fill_change(before: np.ndarray, after: np.ndarray, others=(), res: int = RES) -> float:
+    """Area (pixels² at ``res``) where the fill of one contour ``before`` (n, 3, 2) and
+    the glyph's ``others`` differs from that of ``after`` and the same others: what a
+    filled render can show of a change to the contour.  Both are rendered as the metric's
+    IoU and a font's renderer fill them (FreeType, non-zero winding), ``FILL_SUPERSAMPLE``
+    times finer than ``res``, and their coverage compared."""
+    k = FILL_SUPERSAMPLE
+    a = coverage(Outline([before, *others]), res * k).astype(np.float64)
+    b = coverage(Outline([after, *others]), res * k).astype(np.float64)
+    return float(np.abs(a - b).sum()) / (k * k)
+
+
+def cut_loops(seg: np.ndarray, max_px: float = MAX_LOOP_PX, res: int = RES, others=()
               ) -> np.ndarray | None:
     """(n, 3, 2) closed chain → its (n, 2, 2) points with each loop of at most ``max_px``
-    long, or thin (at most ``THIN_LOOP_PX`` wide on average) and at most
-    ``MAX_THIN_LOOP_PX`` long, cut out at its crossing (the outermost first, so loops
-    within it go with it), or None where there is none."""
+    long, or thin (no more ink than a strip ``THIN_LOOP_PX`` wide along it) and at most
+    ``MAX_THIN_LOOP_PX`` long, or of any length where cutting it changes the fill of the
+    glyph (this contour and its ``others``, (m, 3, 2) chains) by at most ``HIDDEN_PX2``
+    (a loop that lies in the glyph's ink, which a filled render cannot show), cut out at
+    its crossing (the outermost first, so loops within it go with it), or None where there
+    is none."""
     n = len(seg)
     nxt = (np.arange(n) + 1) % n
     pts, cut = seg[:, :2].copy(), False
@@ -188,8 +216,9 @@ def cut_loops(seg: np.ndarray, max_px: float = MAX_LOOP_PX, res: int = RES
             size, a, b = (fwd, u1, u2) if fwd <= back else (back, u2, u1 + n)
             if best is not None and size <= best[0]:
                 continue
-            if size * res <= max_px or (size * res <= MAX_THIN_LOOP_PX and  # a thin loop
-                                        _area(P, a, b) * res <= THIN_LOOP_PX * size):
+            if (size * res <= max_px or (size * res <= MAX_THIN_LOOP_PX and  # a thin loop
+                                         _area(P, a, b) * res <= THIN_LOOP_PX * size)
+                    or _hidden(s, a, b, others, res)):
                 best = (size, a, b)
         if best is None:
             break
@@ -198,6 +227,16 @@ def cut_loops(seg: np.ndarray, max_px: float = MAX_LOOP_PX, res: int = RES
             break
         pts, cut = new, True
     return pts if cut else None
+
+
+def _hidden(s: np.ndarray, a: float, b: float, others, res: int) -> bool:
+    """Whether cutting the loop of chain ``s`` from ``a`` to ``b`` changes the fill of the
+    glyph (``s`` and its ``others``) by at most ``HIDDEN_PX2`` pixels² at ``res``."""
+    new = _cut(s, *_exact(s, a, b), res=res)
+    if new is None:
+        return False
+    after = segments_from_points(new, (np.arange(len(s)) + 1) % len(s))
+    return fill_change(s, after, others, res) <= HIDDEN_PX2
 
 
 def overshoot(seg: np.ndarray, end: bool) -> float:
