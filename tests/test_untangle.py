@@ -14,7 +14,7 @@ from glyphvec.geometry.outline import eval_quad
 from glyphvec.geometry.fitting import untangled
 from glyphvec.geometry.structure import cusps, problems
 from glyphvec.geometry.untangle import (MAX_LOOP_PX, MAX_THIN_LOOP_PX, STUB_PX, crossings,
-                                        fill_change, piece, unhook)
+                                        cut_loops, fill_change, piece, unhook)
 
 
 def _straight(points):
@@ -181,32 +181,43 @@ def test_a_thin_loop_is_a_fold_and_is_cut_up_to_a_length():
     assert untangled(long) is long
 
 
-def test_a_loop_that_lies_in_the_glyphs_ink_is_cut_however_wide():
-    # the wide hairpin of the test above as the counter of a box whose ink covers it (a Q's
-    # counter run out into its bowl and back, as the network draws Quicksand's): the loop
-    # is ink with or without it, so a filled render cannot show it, and it is cut
-    outer = _straight([(0.02, 0.02), (0.02, 0.995), (0.995, 0.995), (0.995, 0.02)])
-    wide = _hairpin(0.02)
-    cs = _cs(outer, wide.points)
+#: a box's ink around a counter (the counter's contours below run the other way)
+INKED = [(0.02, 0.02), (0.02, 0.995), (0.995, 0.995), (0.995, 0.02)]
+
+
+def _spur(ctrl=(1.1, 0.95)):
+    """A counter whose bottom edge, at its point 3 (0.5, 0.8), runs on to the right into
+    the box's ink and back up over itself (one curve, its control at ``ctrl``) to (0.2,
+    0.5): a loop of 68 px, 1.3 px wide, that holds that one point, as the network draws
+    Quicksand's and Mukta's Q counters run out into the bowl."""
+    c = _straight([(0.2, 0.2), (0.8, 0.2), (0.8, 0.8), (0.5, 0.8), (0.2, 0.5)])
+    c[3, 1] = ctrl
+    return c
+
+
+def test_a_counters_corner_run_on_into_the_ink_is_cut_however_long_and_wide():
+    cs = _cs(_straight(INKED), _spur())
     assert problems(cs.outline()) == ["contour 1 folds or crosses itself"]
     out = untangled(cs)
     assert problems(out.outline()) == [] and out.topology == cs.topology
-    np.testing.assert_array_equal(out.points[:4], outer)  # the box is where it was
-    assert out.points[4:, 0, 0].max() < 0.86  # nothing is left past the crossing
+    np.testing.assert_array_equal(out.points[:4], cs.points[:4])  # the box stays
+    np.testing.assert_array_equal(out.points[4:6], cs.points[4:6])  # and the counter's top
+    # the loop is ink with or without it: a filled render cannot show the cut
     assert fill_change(cs.segments[4:], out.segments[4:], [cs.segments[:4]]) < 0.05
-    # and so is one longer than a thin loop may be (MAX_THIN_LOOP_PX), in a wider box
-    long = _hairpin(0.02, far=0.857 + MAX_THIN_LOOP_PX / 128)
-    wider = _cs(_straight([(0.02, 0.02), (0.02, 0.995), (1.25, 0.995), (1.25, 0.02)]),
-                long.points)
-    assert problems(wider.outline()) == ["contour 1 folds or crosses itself"]
-    out = untangled(wider)
-    assert problems(out.outline()) == [] and out.points[4:, 0, 0].max() < 0.86
-    # the same counter where the box runs the other way: the loop is paper between two
-    # inked sides, which a cut would fill (41 px² of ink), so it stays
-    same = _cs(_straight([(0.02, 0.02), (0.995, 0.02), (0.995, 0.995), (0.02, 0.995)]),
-               wide.points)
-    assert any("folds or crosses" in p for p in problems(same.outline()))
-    assert untangled(same) is same
+    # only a counter's: the same contour cut as one not within another stays as it is
+    spur, box = cs.segments[4:], [cs.segments[:4]]
+    assert cut_loops(spur, others=box, counter=True) is not None
+    assert cut_loops(spur, others=box) is None
+    # where the box runs the other way the loop is paper between two inked sides, which a
+    # cut would fill, so it stays
+    other = _cs(_straight(INKED[::-1]), _spur())
+    assert any("folds or crosses" in p for p in problems(other.outline()))
+    assert untangled(other) is other
+    # a loop over several points in the ink can trace a part of the letter its crossing
+    # hid (Modak's E: the slit of an arm), and is left when neither short nor thin
+    wide = _cs(_straight(INKED), _hairpin(0.02).points)
+    assert any("folds or crosses" in p for p in problems(wide.outline()))
+    assert untangled(wide) is wide
 
 
 #: contour 0 of a Q as the network drew it for one held-out face (Cabin), pixels at 128²:

@@ -623,7 +623,10 @@ def _untangled(cs: CurveSet) -> CurveSet:
         own = seg[sl]
         others = [segments_from_points(pts[b:b + m], (np.arange(m) + 1) % m)
                   for b, m in zip(starts, cs.topology.loop_sizes) if b != sl.start]
-        cut = untangle.cut_loops(own, others=others)
+        # a counter: its first point within another contour's ring
+        counter = bool(shapely.contains_xy(
+            shapely.polygons(rings[np.arange(len(rings)) != li]), *own[0, 0]).any())
+        cut = untangle.cut_loops(own, others=others, counter=counter)
         if cut is not None:
             own = segments_from_points(cut, local)
             back = doubled_back(own)  # a piece of a hook can run back along its chord

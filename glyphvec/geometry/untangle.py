@@ -16,14 +16,15 @@ become pieces of its neighbours), so correspondence with the template survives: 
 interpolation and exploration still compare curve k with curve k.  Only a loop whose
 length is at most ``MAX_LOOP_PX``, or at most ``MAX_THIN_LOOP_PX`` while it holds no more
 ink than a strip ``THIN_LOOP_PX`` wide along it (a thin loop: the contour runs out and
-back along itself, a fold), or of any length where cutting it changes the glyph's fill
-by no more than ``HIDDEN_PX2`` (a loop that lies in the glyph's ink, a Q's counter run
-out into its bowl and back: the two fills rendered and compared), is cut; a long
-crossing (two arms of a K laid over each other) is a wrong shape, not a fold, and stays
-for the checks to report, and a longer loop of a thin or decorative face can be a piece
-of the letter drawn crossed.  Where what stays of a curve at the crossing is a stub
-under ``STUB_PX`` (it would turn back at the next point), the stub goes and its
-neighbour's end moves to the crossing instead.
+back along itself, a fold), or, on a counter, of any length where it holds one point of
+the contour and cutting it changes the glyph's fill by no more than ``HIDDEN_PX2`` (a
+corner of the counter run on into the ink around it and back, as a Q's into its bowl:
+the two fills rendered and compared), is cut; a long crossing (two arms of a K laid over
+each other) is a wrong shape, not a fold, and stays for the checks to report, and a
+longer loop of a thin or decorative face can be a piece of the letter drawn crossed.
+Where what stays of a curve at the crossing is a stub under ``STUB_PX`` (it would turn
+back at the next point), the stub goes and its neighbour's end moves to the crossing
+instead.
 
 A hook (a curve that runs on past the point by at most ``HOOK_PX`` before it turns back
 to it) is undone: its control point moved back along its chord until the curve meets the
@@ -60,10 +61,15 @@ THIN_LOOP_PX = 0.5
 #: ... and at most this long (pixels at 128²): a thin loop longer still can trace a part of
 #: the letter (a decorative face's rule, 148 px), which a cut leaves with no outline near it
 MAX_THIN_LOOP_PX = 40.0
-#: a loop of any length is cut when cutting it changes the glyph's fill by at most this
-#: (pixels² at 128²: one pixel of the raster the network sees): a loop that lies in the
-#: glyph's ink, as where a Q's counter runs out into its bowl and back (Quicksand's, 34–40
-#: px; Mukta ExtraBold's, 53 px, 2 px wide), which a filled render cannot show at all
+#: a loop of a counter of any length that holds one point of the contour (a corner run
+#: on into the ink around the counter and back) is cut when cutting it changes the
+#: glyph's fill by at most this (pixels² at 128²: one pixel of the raster the network
+#: sees), as where a Q's counter runs out into its bowl and back (Quicksand's, 34–40 px;
+#: Mukta ExtraBold's, 53 px, 2 px wide): a filled render cannot show it at all.  A loop
+#: over more points can trace a part of the letter that its crossing hid (Modak's E, the
+#: slit of its upper arm: 87 px over four curves, cut, 0.96 → 3.44 px), and so can one
+#: of an outer contour (decorative and script faces': docs/accuracy.md, structure); both
+#: are left to the rules above
 HIDDEN_PX2 = 1.0
 #: what stays of a curve at a cut shorter than this (pixels at 128²) is a stub, and goes
 STUB_PX = 0.5
@@ -196,15 +202,16 @@ def fill_change(before: np.ndarray, after: np.ndarray, others=(), res: int = RES
     return float(np.abs(a - b).sum()) / (k * k)
 
 
-def cut_loops(seg: np.ndarray, max_px: float = MAX_LOOP_PX, res: int = RES, others=()
-              ) -> np.ndarray | None:
+def cut_loops(seg: np.ndarray, max_px: float = MAX_LOOP_PX, res: int = RES, others=(),
+              counter: bool = False) -> np.ndarray | None:
     """(n, 3, 2) closed chain → its (n, 2, 2) points with each loop of at most ``max_px``
     long, or thin (no more ink than a strip ``THIN_LOOP_PX`` wide along it) and at most
-    ``MAX_THIN_LOOP_PX`` long, or of any length where cutting it changes the fill of the
-    glyph (this contour and its ``others``, (m, 3, 2) chains) by at most ``HIDDEN_PX2``
-    (a loop that lies in the glyph's ink, which a filled render cannot show), cut out at
-    its crossing (the outermost first, so loops within it go with it), or None where there
-    is none."""
+    ``MAX_THIN_LOOP_PX`` long, or, where the contour is a ``counter`` (it lies within
+    another), of any length where it holds one of the contour's points and cutting it
+    changes the fill of the glyph (this contour and its ``others``, (m, 3, 2) chains) by at
+    most ``HIDDEN_PX2`` (a corner of the counter run on into the ink around it and back,
+    which a filled render cannot show), cut out at its crossing (the outermost first, so
+    loops within it go with it), or None where there is none."""
     n = len(seg)
     nxt = (np.arange(n) + 1) % n
     pts, cut = seg[:, :2].copy(), False
@@ -218,7 +225,8 @@ def cut_loops(seg: np.ndarray, max_px: float = MAX_LOOP_PX, res: int = RES, othe
                 continue
             if (size * res <= max_px or (size * res <= MAX_THIN_LOOP_PX and  # a thin loop
                                          _area(P, a, b) * res <= THIN_LOOP_PX * size)
-                    or _hidden(s, a, b, others, res)):
+                    or (counter and np.floor(b) - np.floor(a) <= 1
+                        and _hidden(s, a, b, others, res))):
                 best = (size, a, b)
         if best is None:
             break
