@@ -204,7 +204,7 @@ def test_a_counters_corner_run_on_into_the_ink_is_cut_however_long_and_wide():
     np.testing.assert_array_equal(out.points[4:6], cs.points[4:6])  # and the counter's top
     # the loop is ink with or without it: a filled render cannot show the cut
     assert fill_change(cs.segments[4:], out.segments[4:], [cs.segments[:4]]) < 0.05
-    # only a counter's: the same contour cut as one not within another stays as it is
+    # only a counter's: the same contour, not taken for one, keeps its loop
     spur, box = cs.segments[4:], [cs.segments[:4]]
     assert cut_loops(spur, others=box, counter=True) is not None
     assert cut_loops(spur, others=box) is None

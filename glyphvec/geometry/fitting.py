@@ -621,11 +621,13 @@ def _untangled(cs: CurveSet) -> CurveSet:
             continue
         local = (np.arange(n) + 1) % n
         own = seg[sl]
-        others = [segments_from_points(pts[b:b + m], (np.arange(m) + 1) % m)
-                  for b, m in zip(starts, cs.topology.loop_sizes) if b != sl.start]
-        # a counter: its first point within another contour's ring
+        # a counter (its first point within another contour's ring) is cut with the
+        # glyph's other contours, whose fill tells where its loops lie in ink
         counter = bool(shapely.contains_xy(
             shapely.polygons(rings[np.arange(len(rings)) != li]), *own[0, 0]).any())
+        others = [segments_from_points(pts[b:b + m], (np.arange(m) + 1) % m)
+                  for b, m in zip(starts, cs.topology.loop_sizes)
+                  if b != sl.start] if counter else ()
         cut = untangle.cut_loops(own, others=others, counter=counter)
         if cut is not None:
             own = segments_from_points(cut, local)
