@@ -252,6 +252,30 @@ def test_a_stub_left_where_a_loop_is_cut_goes_and_its_neighbour_meets_the_crossi
     np.testing.assert_array_equal(out.points[:3], cs.points[:3])
 
 
+#: contour 0 of a Q as the network drew it for TeX Gyre Adventor Bold (issue 19's
+#: thirty-fourth session's XJJ, after its loops were cut), pixels at 128²: curve 4, of a
+#: 0.35 px chord, turns back against curve 5 at point 5
+ADVENTOR_Q = np.array([
+    [27.61, 28.1, 10.12, 47.05], [13.19, 71.23, 15.26, 77.88], [17.32, 84.53, 29.79, 106.3],
+    [51.0, 111.22, 66.29, 115.08], [77.69, 110.8, 78.49, 110.86], [77.81, 111.13, 84.96, 108.82],
+    [87.54, 107.75, 110.64, 115.79], [115.65, 111.37, 115.94, 102.67],
+    [112.56, 97.07, 102.24, 96.53], [103.63, 93.98, 106.4, 89.68], [109.17, 85.39, 112.87, 75.43],
+    [113.83, 68.89, 112.06, 58.43], [110.3, 47.98, 108.21, 31.21], [81.01, 17.17, 76.07, 16.03],
+    [66.84, 14.81, 47.07, 13.1]]).reshape(-1, 2, 2) / 128
+
+
+def test_a_stub_that_turns_back_at_a_point_is_made_straight():
+    cs = _cs(ADVENTOR_Q)
+    assert problems(cs.outline()) == ["contour 0: doubles back over a neighbour at point 5"]
+    assert np.linalg.norm(ADVENTOR_Q[5, 0] - ADVENTOR_Q[4, 0]) * 128 < STUB_PX
+    out = untangled(cs)
+    assert problems(out.outline()) == []
+    # only the stub's control point moved, to its chord's middle
+    moved = np.nonzero(np.any(out.points != cs.points, axis=2))
+    assert moved[0].tolist() == [4] and moved[1].tolist() == [1]
+    np.testing.assert_allclose(out.points[4, 1], 0.5 * (ADVENTOR_Q[4, 0] + ADVENTOR_Q[5, 0]))
+
+
 def test_a_clean_glyph_comes_back_as_it_is():
     cs = _cs(_straight([(0.2, 0.2), (0.8, 0.2), (0.8, 0.8), (0.2, 0.8)]))
     assert untangled(cs) is cs

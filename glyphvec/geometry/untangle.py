@@ -31,7 +31,8 @@ to it) is undone: its control point moved back along its chord until the curve m
 point square to its chord, so that it no longer runs on and keeps its bulge.  A flick (a
 nearly straight curve whose control point lies within ``HOOK_PX`` of the point, so that
 its last fraction of a pixel turns back against the next curve: an F's crossbar corner)
-is made straight.
+is made straight, and so is a stub there (a curve shorter than ``STUB_PX``, whose
+control point only turns it back).
 """
 from __future__ import annotations
 
@@ -268,7 +269,9 @@ def unhook(seg: np.ndarray, max_px: float = HOOK_PX, res: int = RES) -> np.ndarr
     square to its chord, keeping its bulge; None where there is none.  Where neither curve
     runs on, a curve whose control point lies within ``max_px`` of that point and of its
     chord's line (a flick: a nearly straight curve whose last fraction of a pixel turns
-    back against its neighbour) is made straight, which moves it by at most half that."""
+    back against its neighbour) is made straight, which moves it by at most half that; so
+    is a curve there shorter than ``STUB_PX`` (a stub: too short for a render to show its
+    bend, its control point only turns it back)."""
     at = np.nonzero(cusps(seg))[0]
     pts = seg[:, :2].copy()
     n, done = len(seg), False
@@ -285,11 +288,17 @@ def unhook(seg: np.ndarray, max_px: float = HOOK_PX, res: int = RES) -> np.ndarr
                     pts[c, 1] = b + back * u if end else b - back * u
                     done = undone = True
         flick = None if undone else next(
-            (c for c, end in ends if _flick(seg[c], end, max_px, res)), None)
+            (c for c, end in ends if _flick(seg[c], end, max_px, res)
+             or _chord(seg[c]) * res < STUB_PX), None)
         if flick is not None:
             pts[flick, 1] = 0.5 * (seg[flick, 0] + seg[flick, 2])
             done = True
     return pts if done else None
+
+
+def _chord(curve: np.ndarray) -> float:
+    """The (3, 2) quadratic's chord length."""
+    return float(np.linalg.norm(curve[2] - curve[0]))
 
 
 def _flick(curve: np.ndarray, end: bool, max_px: float, res: int) -> bool:
