@@ -276,6 +276,30 @@ def test_a_stub_that_turns_back_at_a_point_is_made_straight():
     np.testing.assert_allclose(out.points[4, 1], 0.5 * (ADVENTOR_Q[4, 0] + ADVENTOR_Q[5, 0]))
 
 
+#: contour 0 of an L as XJJ drew it for Mplus 2 Thin, pixels at 128²: curve 7, the foot's
+#: end 2.5 px tall, runs a hair past point 8 and arrives heading right, and curve 8 leaves
+#: it heading left
+MPLUS_L = np.array([
+    [31.04, 12.82, 30.66, 20.05], [30.94, 38.88, 30.89, 59.4], [30.87, 81.55, 30.9, 98.02],
+    [30.81, 104.03, 30.95, 114.62], [31.25, 115.02, 48.74, 115.07],
+    [63.71, 114.97, 68.08, 115.01], [72.46, 115.04, 81.16, 115.01],
+    [96.77, 115.05, 96.42, 112.33], [97.26, 112.56, 95.58, 112.15],
+    [77.33, 112.41, 57.98, 112.28], [33.76, 112.41, 34.04, 96.98],
+    [33.99, 79.82, 34.14, 67.68], [34.15, 41.18, 34.08, 35.52], [34.01, 29.86, 34.15, 13.51],
+    [33.87, 12.9, 31.26, 13.08]]).reshape(-1, 2, 2) / 128
+
+
+def test_a_flick_is_made_straight_where_undoing_its_hook_leaves_the_point_turned_back():
+    cs = _cs(MPLUS_L)
+    assert problems(cs.outline()) == ["contour 0: doubles back over a neighbour at point 8"]
+    out = untangled(cs)
+    assert problems(out.outline()) == []
+    # curve 7 is straight now, and nothing else moved
+    moved = np.nonzero(np.any(out.points != cs.points, axis=2))
+    assert moved[0].tolist() == [7] and moved[1].tolist() == [1]
+    np.testing.assert_allclose(out.points[7, 1], 0.5 * (MPLUS_L[7, 0] + MPLUS_L[8, 0]))
+
+
 def test_a_clean_glyph_comes_back_as_it_is():
     cs = _cs(_straight([(0.2, 0.2), (0.8, 0.2), (0.8, 0.8), (0.2, 0.8)]))
     assert untangled(cs) is cs

@@ -267,11 +267,12 @@ def unhook(seg: np.ndarray, max_px: float = HOOK_PX, res: int = RES) -> np.ndarr
     (or start) runs on past that point along its chord, by at most ``max_px``, no longer
     doing so: its control point moved along the chord until the curve meets the point
     square to its chord, keeping its bulge; None where there is none.  Where neither curve
-    runs on, a curve whose control point lies within ``max_px`` of that point and of its
-    chord's line (a flick: a nearly straight curve whose last fraction of a pixel turns
-    back against its neighbour) is made straight, which moves it by at most half that; so
-    is a curve there shorter than ``STUB_PX`` (a stub: too short for a render to show its
-    bend, its control point only turns it back)."""
+    runs on, or the point still turns back once it does not (its neighbour leaves the
+    other way), a curve whose control point lies within ``max_px`` of that point and of
+    its chord's line (a flick: a nearly straight curve whose last fraction of a pixel
+    turns back against its neighbour) is made straight, which moves it by at most half
+    that; so is a curve there shorter than ``STUB_PX`` (a stub: too short for a render to
+    show its bend, its control point only turns it back)."""
     at = np.nonzero(cusps(seg))[0]
     pts = seg[:, :2].copy()
     n, done = len(seg), False
@@ -287,6 +288,8 @@ def unhook(seg: np.ndarray, max_px: float = HOOK_PX, res: int = RES) -> np.ndarr
                 if back < 0:
                     pts[c, 1] = b + back * u if end else b - back * u
                     done = undone = True
+        if undone:  # unless the point still turns back: its neighbour leaves the other way
+            undone = not cusps(segments_from_points(pts, (np.arange(n) + 1) % n))[k]
         flick = None if undone else next(
             (c for c, end in ends if _flick(seg[c], end, max_px, res)
              or _chord(seg[c]) * res < STUB_PX), None)
