@@ -252,6 +252,16 @@ def test_a_stub_left_where_a_loop_is_cut_goes_and_its_neighbour_meets_the_crossi
     np.testing.assert_array_equal(out.points[:3], cs.points[:3])
 
 
+def _only_made_straight(cs, k):
+    """Untangling ``cs`` leaves it clean with only curve ``k``'s control point moved, to
+    its chord's middle."""
+    out = untangled(cs)
+    assert problems(out.outline()) == []
+    moved = np.nonzero(np.any(out.points != cs.points, axis=2))
+    assert moved[0].tolist() == [k] and moved[1].tolist() == [1]
+    np.testing.assert_allclose(out.points[k, 1], 0.5 * (cs.segments[k, 0] + cs.segments[k, 2]))
+
+
 #: contour 0 of a Q as the network drew it for TeX Gyre Adventor Bold (issue 19's
 #: thirty-fourth session's XJJ, after its loops were cut), pixels at 128²: curve 4, of a
 #: 0.35 px chord, turns back against curve 5 at point 5
@@ -268,12 +278,7 @@ def test_a_stub_that_turns_back_at_a_point_is_made_straight():
     cs = _cs(ADVENTOR_Q)
     assert problems(cs.outline()) == ["contour 0: doubles back over a neighbour at point 5"]
     assert np.linalg.norm(ADVENTOR_Q[5, 0] - ADVENTOR_Q[4, 0]) * 128 < STUB_PX
-    out = untangled(cs)
-    assert problems(out.outline()) == []
-    # only the stub's control point moved, to its chord's middle
-    moved = np.nonzero(np.any(out.points != cs.points, axis=2))
-    assert moved[0].tolist() == [4] and moved[1].tolist() == [1]
-    np.testing.assert_allclose(out.points[4, 1], 0.5 * (ADVENTOR_Q[4, 0] + ADVENTOR_Q[5, 0]))
+    _only_made_straight(cs, 4)  # the stub
 
 
 #: contour 0 of an L as XJJ drew it for Mplus 2 Thin, pixels at 128²: curve 7, the foot's
@@ -292,12 +297,7 @@ MPLUS_L = np.array([
 def test_a_flick_is_made_straight_where_undoing_its_hook_leaves_the_point_turned_back():
     cs = _cs(MPLUS_L)
     assert problems(cs.outline()) == ["contour 0: doubles back over a neighbour at point 8"]
-    out = untangled(cs)
-    assert problems(out.outline()) == []
-    # curve 7 is straight now, and nothing else moved
-    moved = np.nonzero(np.any(out.points != cs.points, axis=2))
-    assert moved[0].tolist() == [7] and moved[1].tolist() == [1]
-    np.testing.assert_allclose(out.points[7, 1], 0.5 * (MPLUS_L[7, 0] + MPLUS_L[8, 0]))
+    _only_made_straight(cs, 7)  # the foot's end
 
 
 def test_a_clean_glyph_comes_back_as_it_is():

@@ -613,7 +613,6 @@ def _untangled(cs: CurveSet) -> CurveSet:
     if not (turned | ~simple).any():
         return cs
     pts, base = cs.points.copy(), 0
-    starts = np.cumsum((0,) + tuple(cs.topology.loop_sizes[:-1]))
     for li, n in enumerate(cs.topology.loop_sizes):
         sl = slice(base, base + n)
         base += n
@@ -625,9 +624,10 @@ def _untangled(cs: CurveSet) -> CurveSet:
         # glyph's other contours, whose fill tells where its loops lie in ink
         counter = bool(shapely.contains_xy(
             shapely.polygons(rings[np.arange(len(rings)) != li]), *own[0, 0]).any())
-        others = [segments_from_points(pts[b:b + m], (np.arange(m) + 1) % m)
-                  for b, m in zip(starts, cs.topology.loop_sizes)
-                  if b != sl.start] if counter else ()
+        others = ()
+        if counter:
+            now = segments_from_points(pts, nxt)
+            others = [now[loop == j] for j in range(len(rings)) if j != li]
         cut = untangle.cut_loops(own, others=others, counter=counter)
         if cut is not None:
             own = segments_from_points(cut, local)

@@ -290,11 +290,11 @@ def unhook(seg: np.ndarray, max_px: float = HOOK_PX, res: int = RES) -> np.ndarr
                     done = undone = True
         if undone:  # unless the point still turns back: its neighbour leaves the other way
             undone = not cusps(segments_from_points(pts, (np.arange(n) + 1) % n))[k]
-        flick = None if undone else next(
+        straight = None if undone else next(  # a flick or a stub
             (c for c, end in ends if _flick(seg[c], end, max_px, res)
              or _chord(seg[c]) * res < STUB_PX), None)
-        if flick is not None:
-            pts[flick, 1] = 0.5 * (seg[flick, 0] + seg[flick, 2])
+        if straight is not None:
+            pts[straight, 1] = 0.5 * (seg[straight, 0] + seg[straight, 2])
             done = True
     return pts if done else None
 
@@ -310,7 +310,7 @@ def _flick(curve: np.ndarray, end: bool, max_px: float, res: int) -> bool:
     chord's line, so that only its last fraction of a pixel turns."""
     a, b, e = curve
     ch = e - a
-    L = float(np.linalg.norm(ch))
+    L = _chord(curve)
     if L * res <= 2 * max_px:
         return False  # a short curve: its control sets its direction, not a flick
     off = abs(float((b - a)[0] * ch[1] - (b - a)[1] * ch[0])) / L  # from the line
