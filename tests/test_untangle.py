@@ -13,8 +13,9 @@ from glyphvec.geometry.metrics import chamfer_px
 from glyphvec.geometry.outline import eval_quad
 from glyphvec.geometry.fitting import untangled
 from glyphvec.geometry.structure import cusps, problems
-from glyphvec.geometry.untangle import (MAX_LOOP_PX, MAX_THIN_LOOP_PX, STUB_PX, crossings,
-                                        cut_loops, fill_change, piece, unhook)
+from glyphvec.geometry.untangle import (FOLD_GAP_PX, FOLD_PX, HOOK_PX, MAX_LOOP_PX,
+                                        MAX_THIN_LOOP_PX, STUB_PX, crossings, cut_folds,
+                                        cut_loops, fill_change, overshoot, piece, unhook)
 
 
 def _straight(points):
@@ -298,6 +299,61 @@ def test_a_flick_is_made_straight_where_undoing_its_hook_leaves_the_point_turned
     cs = _cs(MPLUS_L)
     assert problems(cs.outline()) == ["contour 0: doubles back over a neighbour at point 8"]
     _only_made_straight(cs, 7)  # the foot's end
+
+
+#: contour 0 of a T as XJJ drew it for FreeFarsi Bold Italic, pixels at 128²: curve 2
+#: leaves point 2 heading back along curve 1 (the bar's underside) for 1.5 px before it
+#: turns, a hook too long for its control point to undo
+FREEFARSI_T = np.array([
+    [23.23, 12.75, 9.06, 55.33], [20.77, 39.46, 29.97, 19.73], [46.61, 19.08, 41.24, 19.39],
+    [54.73, 17.28, 38.53, 78.52], [38.24, 79.98, 30.84, 111.2], [26.48, 109.2, 13.61, 111.01],
+    [14.58, 114.93, 27.53, 114.95], [67.91, 115.33, 72.56, 110.51],
+    [56.93, 109.08, 56.34, 100.33], [68.0, 61.47, 69.11, 56.6], [78.78, 18.76, 80.81, 16.6],
+    [93.7, 20.1, 102.2, 22.97], [102.1, 41.86, 105.14, 55.82], [113.44, 12.15, 108.53, 13.74],
+    [89.12, 12.78, 26.22, 13.17]]).reshape(-1, 2, 2) / 128
+
+
+def test_a_fold_along_the_curve_beside_is_cut_at_its_turn():
+    cs = _cs(FREEFARSI_T)
+    assert problems(cs.outline()) == ["contour 0: doubles back over a neighbour at point 2"]
+    seg = cs.segments
+    assert HOOK_PX < overshoot(seg[2], False) * 128 <= FOLD_PX  # too long to unhook
+    out = untangled(cs)
+    assert problems(out.outline()) == []
+    moved = sorted(set(np.nonzero(np.any(out.points != cs.points, axis=2))[0].tolist()))
+    assert moved == [1, 2]  # the two curves at the point, nothing else
+    new = out.segments
+    # point 2 moved back along curve 1 to where the fold turned, by about its length
+    along = np.linalg.norm(eval_quad(seg[1:2], np.linspace(0, 1, 513)[None])[0] - new[2, 0],
+                           axis=1)
+    assert along.min() * 128 <= FOLD_GAP_PX
+    assert 1.0 < np.linalg.norm(new[2, 0] - seg[2, 0]) * 128 < 2.0
+    # curve 1 is the part of itself up to there: its points lie on the old curve
+    on = eval_quad(new[1:2], np.linspace(0, 1, 17)[None])[0]
+    old = eval_quad(seg[1:2], np.linspace(0, 1, 2049)[None])[0]
+    gap = np.linalg.norm(on[:, None] - old[None], axis=2).min(1)
+    assert gap.max() * 128 <= FOLD_GAP_PX
+    assert fill_change(seg, new) <= FOLD_PX * FOLD_GAP_PX
+    # a fold that stops within the limit's range only
+    assert cut_folds(seg, max_px=HOOK_PX) is None
+
+
+#: contour 0 of an X as XJJ drew it for FreeFarsi Bold Italic, pixels at 128²: curve 4
+#: leaves point 4 heading back along the foot's top for 1.3 px, but turns 1.1 px off it
+FREEFARSI_X = np.array([
+    [37.68, 28.25, 46.76, 48.35], [55.84, 68.45, 44.21, 79.63], [24.87, 97.75, 12.95, 101.03],
+    [12.37, 104.08, 19.12, 105.12], [44.14, 104.36, 21.45, 104.06],
+    [56.82, 72.93, 75.36, 104.3], [52.8, 103.71, 93.35, 105.86], [94.99, 103.45, 95.64, 102.63],
+    [90.04, 98.74, 82.88, 81.55], [73.98, 56.94, 78.66, 52.68], [100.62, 31.45, 107.43, 27.9],
+    [116.32, 24.42, 91.65, 21.04], [84.01, 26.4, 102.96, 25.69], [72.59, 51.98, 56.33, 25.49],
+    [76.91, 24.17, 20.46, 20.84]]).reshape(-1, 2, 2) / 128
+
+
+def test_a_hook_that_turns_off_the_curve_beside_is_not_cut():
+    seg = _cs(FREEFARSI_X).segments
+    assert cusps(seg)[4]
+    assert HOOK_PX < overshoot(seg[4], False) * 128 <= FOLD_PX
+    assert cut_folds(seg) is None
 
 
 def test_a_clean_glyph_comes_back_as_it_is():

@@ -596,8 +596,9 @@ def untangled(cs: CurveSet) -> CurveSet:
 
 
 def _untangled(cs: CurveSet) -> CurveSet:
-    """:func:`untangled`'s second part: small loops cut, small hooks undone, on the
-    contours that need it, where that leaves the glyph fewer problems."""
+    """:func:`untangled`'s second part: small loops cut, small hooks undone, longer ones
+    that fold along their neighbour cut at the turn, on the contours that need it, where
+    that leaves the glyph fewer problems."""
     import shapely
     from glyphvec.geometry import untangle
     from glyphvec.geometry.structure import FLATTEN, _ring, cusps, doubled_back, problems
@@ -624,11 +625,9 @@ def _untangled(cs: CurveSet) -> CurveSet:
         # glyph's other contours, whose fill tells where its loops lie in ink
         counter = bool(shapely.contains_xy(
             shapely.polygons(rings[np.arange(len(rings)) != li]), *own[0, 0]).any())
-        others = ()
-        if counter:
-            now = segments_from_points(pts, nxt)
-            others = [now[loop == j] for j in range(len(rings)) if j != li]
-        cut = untangle.cut_loops(own, others=others, counter=counter)
+        now = segments_from_points(pts, nxt)
+        others = [now[loop == j] for j in range(len(rings)) if j != li]
+        cut = untangle.cut_loops(own, others=others if counter else (), counter=counter)
         if cut is not None:
             own = segments_from_points(cut, local)
             back = doubled_back(own)  # a piece of a hook can run back along its chord
@@ -637,6 +636,10 @@ def _untangled(cs: CurveSet) -> CurveSet:
         hooked = untangle.unhook(own)
         if hooked is not None:
             cut = hooked
+            own = segments_from_points(cut, local)
+        folded = untangle.cut_folds(own, others=others)  # a hook too long to undo
+        if folded is not None:
+            cut = folded
         if cut is not None:
             pts[sl] = cut
     if np.array_equal(pts, cs.points):

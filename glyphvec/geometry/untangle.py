@@ -32,7 +32,9 @@ point square to its chord, so that it no longer runs on and keeps its bulge.  A 
 nearly straight curve whose control point lies within ``HOOK_PX`` of the point, so that
 its last fraction of a pixel turns back against the next curve: an F's crossbar corner)
 is made straight, and so is a stub there (a curve shorter than ``STUB_PX``, whose
-control point only turns it back).
+control point only turns it back).  A longer hook, up to ``FOLD_PX``, whose fold lies
+along the curve beside it (it turns within ``FOLD_GAP_PX`` of it) is cut at its turn
+instead: both curves become the exact pieces of themselves that stay, meeting there.
 """
 from __future__ import annotations
 
@@ -74,6 +76,15 @@ MAX_THIN_LOOP_PX = 40.0
 HIDDEN_PX2 = 1.0
 #: what stays of a curve at a cut shorter than this (pixels at 128²) is a stub, and goes
 STUB_PX = 0.5
+#: the longest fold cut at its turn (pixels at 128², how far the curve runs on past the
+#: point, or back before it, along its chord): a hook too long to undo by its control
+#: point (FreeFarsi Bold Italic's T, 1.5 px back along the bar's edge before it turns;
+#: undoing it moves the curve's bulge) whose fold lies along the curve beside it, so
+#: that cutting it at the turn changes the fill by no more than a strip that long and
+#: ``FOLD_GAP_PX`` wide could hold
+FOLD_PX = 3.0
+#: ... where the fold's turn lies within this of the curve beside it (pixels at 128²)
+FOLD_GAP_PX = 0.5
 #: at most this many loops cut from one contour
 MAX_CUTS = 4
 
@@ -297,6 +308,62 @@ def unhook(seg: np.ndarray, max_px: float = HOOK_PX, res: int = RES) -> np.ndarr
             pts[straight, 1] = 0.5 * (seg[straight, 0] + seg[straight, 2])
             done = True
     return pts if done else None
+
+
+def cut_folds(seg: np.ndarray, others=(), max_px: float = FOLD_PX,
+              res: int = RES) -> np.ndarray | None:
+    """(n, 3, 2) closed chain → its (n, 2, 2) points with each fold cut at its turn, or
+    None where there is none.  A fold: at a point where the outline turns back
+    (:func:`glyphvec.geometry.structure.cusps`), the curve into it runs on past it (or
+    the curve out of it runs back before it) along its chord by at most ``max_px``, and
+    turns within ``FOLD_GAP_PX`` of the curve beside it, which it ran back along.  Both
+    curves are cut there, each to the exact piece of its quadratic that stays, and meet at
+    the turn, so the point moves along the curve beside it to where the fold turned; kept
+    only where the point no longer turns back and the fill of the glyph (this contour and
+    its ``others``, (m, 3, 2) chains) changes by no more than a strip ``max_px`` long and
+    ``FOLD_GAP_PX`` wide (pixels² at ``res``)."""
+    n = len(seg)
+    nxt = (np.arange(n) + 1) % n
+    pts, done = seg[:, :2].copy(), False
+    for k in np.nonzero(cusps(seg))[0]:
+        s = segments_from_points(pts, nxt)
+        for c, end in (((k - 1) % n, True), (k, False)):
+            if not 0.0 < overshoot(s[c], end) * res <= max_px:
+                continue
+            new = _fold_cut(s, pts, c, end, res)
+            if new is None:
+                continue
+            after = segments_from_points(new, nxt)
+            if (not cusps(after)[k]
+                    and fill_change(s, after, others, res) <= max_px * FOLD_GAP_PX):
+                pts, done = new, True
+                break
+    return pts if done else None
+
+
+def _fold_cut(s: np.ndarray, pts: np.ndarray, c: int, end: bool,
+              res: int) -> np.ndarray | None:
+    """:func:`cut_folds`' cut of curve ``c`` of chain ``s`` (points ``pts``) at its turn
+    past its end (``end``) or before its start, with the curve beside it, or None where
+    the turn lies further than ``FOLD_GAP_PX`` from that curve."""
+    n = len(s)
+    tt = np.linspace(0.0, 1.0, 257)
+    curve = s[c]
+    u = (curve[2] - curve[0]) / _chord(curve)
+    along = (eval_quad(curve[None], tt[None])[0] - curve[0]) @ u
+    t = float(tt[np.argmax(along) if end else np.argmin(along)])
+    kept = piece(curve, 0.0, t) if end else piece(curve, t, 1.0)
+    turn = kept[2] if end else kept[0]
+    b = (c + 1) % n if end else (c - 1) % n  # the curve beside, which the fold ran along
+    on = eval_quad(s[b][None], tt[None])[0]
+    i = int(np.argmin(np.linalg.norm(on - turn, axis=1)))
+    if np.linalg.norm(on[i] - turn) * res > FOLD_GAP_PX or i in (0, len(tt) - 1):
+        return None
+    beside = piece(s[b], float(tt[i]), 1.0) if end else piece(s[b], 0.0, float(tt[i]))
+    out = pts.copy()
+    out[c] = kept[:2]
+    out[b] = (turn, beside[1]) if end else beside[:2]
+    return out
 
 
 def _chord(curve: np.ndarray) -> float:
