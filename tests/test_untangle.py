@@ -334,12 +334,12 @@ def test_a_fold_along_the_curve_beside_is_cut_at_its_turn():
     gap = np.linalg.norm(on[:, None] - old[None], axis=2).min(1)
     assert gap.max() * 128 <= FOLD_GAP_PX
     assert fill_change(seg, new) <= FOLD_PX * FOLD_GAP_PX
-    # a fold that stops within the limit's range only
+    # and only within its limit: this fold is longer than HOOK_PX
     assert cut_folds(seg, max_px=HOOK_PX) is None
 
 
 #: contour 0 of an X as XJJ drew it for FreeFarsi Bold Italic, pixels at 128²: curve 4
-#: leaves point 4 heading back along the foot's top for 1.3 px, but turns 1.1 px off it
+#: leaves point 4 heading back along curve 3 for 1.3 px, but turns 1.1 px off it
 FREEFARSI_X = np.array([
     [37.68, 28.25, 46.76, 48.35], [55.84, 68.45, 44.21, 79.63], [24.87, 97.75, 12.95, 101.03],
     [12.37, 104.08, 19.12, 105.12], [44.14, 104.36, 21.45, 104.06],
