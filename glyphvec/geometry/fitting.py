@@ -627,7 +627,7 @@ def _untangled(cs: CurveSet) -> CurveSet:
             shapely.polygons(rings[np.arange(len(rings)) != li]), *own[0, 0]).any())
         now = segments_from_points(pts, nxt)
         others = [now[loop == j] for j in range(len(rings)) if j != li]
-        cut = untangle.cut_loops(own, others=others if counter else (), counter=counter)
+        cut = untangle.cut_loops(own, others=others, counter=counter)  # used on a counter
         if cut is not None:
             own = segments_from_points(cut, local)
             back = doubled_back(own)  # a piece of a hook can run back along its chord

@@ -262,14 +262,19 @@ def _hidden(s: np.ndarray, a: float, b: float, others, res: int) -> bool:
 def overshoot(seg: np.ndarray, end: bool) -> float:
     """How far a (3, 2) quadratic runs on past its end (``end``) or back before its start,
     along its chord, before it turns back to that point (0 where it does not)."""
-    a, b, e = seg
-    ch = e - a
-    L = float(np.linalg.norm(ch))
+    L = _chord(seg)
     if L <= 1e-12:
         return 0.0
-    u = ch / L
-    along = (eval_quad(seg[None], np.linspace(0.0, 1.0, 65)[None])[0] - a) @ u
+    _, along = _along(seg, 64)
     return float(max(along.max() - L, 0.0) if end else max(-along.min(), 0.0))
+
+
+def _along(curve: np.ndarray, k: int) -> tuple[np.ndarray, np.ndarray]:
+    """``k`` + 1 parameters evenly over [0, 1], and how far the (3, 2) quadratic's points
+    there lie along its chord from its start (canvas units)."""
+    tt = np.linspace(0.0, 1.0, k + 1)
+    u = (curve[2] - curve[0]) / _chord(curve)
+    return tt, (eval_quad(curve[None], tt[None])[0] - curve[0]) @ u
 
 
 def unhook(seg: np.ndarray, max_px: float = HOOK_PX, res: int = RES) -> np.ndarray | None:
@@ -347,10 +352,8 @@ def _fold_cut(s: np.ndarray, pts: np.ndarray, c: int, end: bool,
     past its end (``end``) or before its start, with the curve beside it, or None where
     the turn lies further than ``FOLD_GAP_PX`` from that curve."""
     n = len(s)
-    tt = np.linspace(0.0, 1.0, 257)
     curve = s[c]
-    u = (curve[2] - curve[0]) / _chord(curve)
-    along = (eval_quad(curve[None], tt[None])[0] - curve[0]) @ u
+    tt, along = _along(curve, 256)
     t = float(tt[np.argmax(along) if end else np.argmin(along)])
     kept = piece(curve, 0.0, t) if end else piece(curve, t, 1.0)
     turn = kept[2] if end else kept[0]
