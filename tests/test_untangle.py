@@ -8,14 +8,15 @@ from __future__ import annotations
 import numpy as np
 
 from glyphvec.apps.refine import refined
-from glyphvec.geometry.curves import CurveSet, Topology
+from glyphvec.geometry.curves import CurveSet, Topology, segments_from_points
 from glyphvec.geometry.metrics import chamfer_px
 from glyphvec.geometry.outline import eval_quad
-from glyphvec.geometry.fitting import untangled
+from glyphvec.geometry.fitting import straighten_folds, untangled
 from glyphvec.geometry.structure import cusps, problems
 from glyphvec.geometry.untangle import (FOLD_GAP_PX, FOLD_PX, HOOK_PX, MAX_LOOP_PX,
-                                        MAX_THIN_LOOP_PX, STUB_PX, crossings, cut_folds,
-                                        cut_loops, fill_change, overshoot, piece, unhook)
+                                        MAX_THIN_LOOP_PX, STUB_PX, _along, crossings,
+                                        cut_folds, cut_loops, fill_change, overshoot, piece,
+                                        unhook)
 
 
 def _straight(points):
@@ -338,8 +339,47 @@ def test_a_fold_along_the_curve_beside_is_cut_at_its_turn():
     assert cut_folds(seg, max_px=HOOK_PX) is None
 
 
+#: contour 0 of a W as XJJ drew it for FreeFarsi Bold Italic, pixels at 128²: curve 9
+#: leaves point 9 heading back along curve 8 (the top of the right arm) for 1.8 px, and
+#: leaves curve 8 before it turns (0.9 px off it there)
+FREEFARSI_W = np.array([
+    [12.9, 28.57, 19.4, 30.66], [19.42, 51.74, 21.46, 75.65], [23.68, 100.42, 24.73, 101.59],
+    [27.84, 99.59, 36.34, 84.71], [59.6, 50.56, 60.83, 62.05], [64.1, 99.3, 67.34, 104.54],
+    [71.15, 93.8, 83.08, 73.95], [101.41, 42.89, 107.49, 31.86], [116.36, 28.83, 106.38, 25.31],
+    [95.13, 29.62, 112.05, 24.05], [79.07, 72.43, 70.29, 29.95], [83.7, 27.94, 63.57, 26.91],
+    [53.69, 28.2, 68.33, 40.7], [38.66, 73.77, 28.11, 18.71], [55.05, 28.1, 10.47, 26.35]
+]).reshape(-1, 2, 2) / 128
+
+
+def test_a_fold_that_leaves_the_curve_beside_before_its_turn_is_cut_where_it_leaves():
+    cs = _cs(FREEFARSI_W)
+    seg = cs.segments
+    assert cusps(seg)[9]
+    assert HOOK_PX < overshoot(seg[9], False) * 128 <= FOLD_PX
+    tt, along = _along(seg[9], 256)
+    turn = eval_quad(seg[9:10], tt[np.argmin(along)][None, None])[0, 0]
+    beside = eval_quad(seg[8:9], np.linspace(0, 1, 2049)[None])[0]
+    assert np.linalg.norm(beside - turn, axis=1).min() * 128 > FOLD_GAP_PX  # the turn is off it
+    pts = cut_folds(seg)
+    assert pts is not None
+    moved = sorted(set(np.nonzero(np.any(pts != seg[:, :2], axis=2))[0].tolist()))
+    assert moved == [8, 9]  # the two curves at the point, nothing else
+    new = segments_from_points(pts, (np.arange(len(seg)) + 1) % len(seg))
+    assert not cusps(new).any()
+    # point 9 moved along curve 8, within FOLD_GAP_PX of it, to a place on the old curve 9
+    assert np.linalg.norm(beside - new[9, 0], axis=1).min() * 128 <= FOLD_GAP_PX
+    assert 1.0 < np.linalg.norm(new[9, 0] - seg[9, 0]) * 128 < FOLD_PX
+    old = eval_quad(seg[9:10], np.linspace(0, 1, 4097)[None])[0]
+    on = eval_quad(new[9:10], np.linspace(0, 1, 17)[None])[0]
+    assert np.linalg.norm(on[:, None] - old[None], axis=2).min(1).max() * 128 < 1e-6
+    assert fill_change(seg, new) <= FOLD_PX * FOLD_GAP_PX
+    # the whole glyph (a small loop at curve 14 too) comes out clean
+    assert problems(untangled(cs).outline()) == []
+
+
 #: contour 0 of an X as XJJ drew it for FreeFarsi Bold Italic, pixels at 128²: curve 4
-#: leaves point 4 heading back along curve 3 for 1.3 px, but turns 1.1 px off it
+#: leaves point 4 heading back along curve 3 for 1.3 px, but turns 1.1 px off it, and
+#: leaves it before any place where a cut would stop the point turning back
 FREEFARSI_X = np.array([
     [37.68, 28.25, 46.76, 48.35], [55.84, 68.45, 44.21, 79.63], [24.87, 97.75, 12.95, 101.03],
     [12.37, 104.08, 19.12, 105.12], [44.14, 104.36, 21.45, 104.06],
@@ -354,6 +394,32 @@ def test_a_hook_that_turns_off_the_curve_beside_is_not_cut():
     assert cusps(seg)[4]
     assert HOOK_PX < overshoot(seg[4], False) * 128 <= FOLD_PX
     assert cut_folds(seg) is None
+
+
+#: an O as XJJ drew it for a decorative face (Tsextolo), pixels at 128²: both contours
+#: cross themselves; once curve 10 is made straight the outline turns back at point 12
+#: (a fold of curves 11 and 12), and cutting contour 0's loops leaves as many problems
+DECORATIVE_O = (np.array([
+    [29.96, 23.42, 18.55, 18.25], [24.75, 105.65, 32.54, 13.28], [22.09, 67.02, 24.16, 116.06],
+    [25.84, 87.38, 22.29, 108.18], [32.47, 104.05, 33.58, 116.07], [48.56, 113, 53.44, 116.41],
+    [49.65, 114.72, 85.54, 116.74], [91.57, 111.33, 104.24, 110.65],
+    [105.01, 75.35, 95.81, 109.49], [106.19, 51.04, 96.88, 58.26], [105.08, 82.52, 104.61, 23.65],
+    [105.19, 47.92, 102.87, 20.49], [100.56, 32.02, 102.16, 20.99], [94.46, 19.09, 84.18, 13.24],
+    [79.67, 13.39, 30.95, 10.32]]).reshape(-1, 2, 2) / 128, np.array([
+    [56.59, 38.35, 87.12, 13.78], [63.6, 60.76, 72.65, 113.21], [61.63, 102.57, 56.49, 61.57],
+    [62.66, 102.85, 72.93, 8.32]]).reshape(-1, 2, 2) / 128)
+
+
+def test_a_fold_cut_does_not_let_through_loop_cuts_that_clear_nothing():
+    cs = _cs(*DECORATIVE_O)
+    straight = straighten_folds(cs)  # curve 10 made straight
+    before = problems(straight.outline())
+    assert "contour 0: doubles back over a neighbour at point 12" in before
+    out = untangled(cs)
+    after = problems(out.outline())
+    assert after == [p for p in before if "point 12" not in p]  # the fold cut, only
+    moved = sorted(set(np.nonzero(np.any(out.points != straight.points, axis=2))[0].tolist()))
+    assert moved == [11, 12]  # the loops' cuts (curves 2, 3, 5, 6, 15, 18) left out
 
 
 def test_a_clean_glyph_comes_back_as_it_is():

@@ -596,12 +596,37 @@ def untangled(cs: CurveSet) -> CurveSet:
 
 
 def _untangled(cs: CurveSet) -> CurveSet:
-    """:func:`untangled`'s second part: small loops cut, small hooks undone, longer ones
-    that fold along their neighbour cut at the turn, on the contours that need it, where
-    that leaves the glyph fewer problems."""
+    """:func:`untangled`'s second part: small loops cut and small hooks undone, on the
+    contours that need it, then longer hooks that fold along their neighbour cut; each
+    step kept where it leaves the glyph fewer problems, the loops also where they do so
+    only with the folds cut after them.  Two steps, so that a fold cut is not what lets
+    loop cuts that clear nothing through (a decorative O whose loops, cut, still cross:
+    0.13 px further for no clean glyph)."""
+    from glyphvec.geometry.structure import problems
+    counted: dict[int, int] = {}
+
+    def count(c: CurveSet) -> int:  # each candidate's problems, found once
+        if id(c) not in counted:
+            counted[id(c)] = len(problems(c.outline()))
+        return counted[id(c)]
+
+    cut = _untangle_step(cs, False)  # cs itself where there is nothing to cut
+    start = cut if cut is not cs and count(cut) < count(cs) else cs
+    folded = _untangle_step(start, True)
+    best = folded if folded is not start and count(folded) < count(start) else start
+    if cut is not cs and start is cs:  # the loops, kept with the folds cut after them
+        both = _untangle_step(cut, True)
+        if both is not cut and count(both) < count(best):
+            best = both
+    return best
+
+
+def _untangle_step(cs: CurveSet, folds: bool) -> CurveSet:
+    """One step of :func:`_untangled`: loops and hooks, or (``folds``) folds, on the
+    contours that need them; ``cs`` itself where nothing changes."""
     import shapely
     from glyphvec.geometry import untangle
-    from glyphvec.geometry.structure import FLATTEN, _ring, cusps, doubled_back, problems
+    from glyphvec.geometry.structure import FLATTEN, _ring, cusps, doubled_back
     seg = cs.segments
     nxt = cs.topology.next_index()
     prev = np.empty_like(nxt)
@@ -609,6 +634,8 @@ def _untangled(cs: CurveSet) -> CurveSet:
     loop = cs.topology.loop_of()
     # which contours turn back at a point or cross themselves: all of the glyph's at once
     turned = np.bincount(loop[cusps(seg, prev)], minlength=cs.topology.n_loops) > 0
+    if folds and not turned.any():
+        return cs
     rings = shapely.linearrings(_ring(seg), indices=np.repeat(loop, FLATTEN))
     simple = shapely.is_simple(rings)
     if not (turned | ~simple).any():
@@ -617,33 +644,31 @@ def _untangled(cs: CurveSet) -> CurveSet:
     for li, n in enumerate(cs.topology.loop_sizes):
         sl = slice(base, base + n)
         base += n
-        if not turned[li] and simple[li]:
+        if not turned[li] and (simple[li] or folds):
             continue
         local = (np.arange(n) + 1) % n
         own = seg[sl]
-        # a counter (its first point within another contour's ring) is cut with the
-        # glyph's other contours, whose fill tells where its loops lie in ink
-        counter = bool(shapely.contains_xy(
-            shapely.polygons(rings[np.arange(len(rings)) != li]), *own[0, 0]).any())
         now = segments_from_points(pts, nxt)
         others = [now[loop == j] for j in range(len(rings)) if j != li]
-        cut = untangle.cut_loops(own, others=others, counter=counter)  # used on a counter
-        if cut is not None:
-            own = segments_from_points(cut, local)
-            back = doubled_back(own)  # a piece of a hook can run back along its chord
-            cut[back, 1] = 0.5 * (own[back, 0] + own[back, 2])
-            own = segments_from_points(cut, local)
-        hooked = untangle.unhook(own)
-        if hooked is not None:
-            cut = hooked
-            own = segments_from_points(cut, local)
-        folded = untangle.cut_folds(own, others=others)  # a hook too long to undo
-        if folded is not None:
-            cut = folded
+        if folds:  # a hook too long to undo
+            cut = untangle.cut_folds(own, others=others)
+        else:
+            # a counter (its first point within another contour's ring) is cut with the
+            # glyph's other contours, whose fill tells where its loops lie in ink
+            counter = bool(shapely.contains_xy(
+                shapely.polygons(rings[np.arange(len(rings)) != li]), *own[0, 0]).any())
+            cut = untangle.cut_loops(own, others=others, counter=counter)  # on a counter
+            if cut is not None:
+                own = segments_from_points(cut, local)
+                back = doubled_back(own)  # a piece of a hook can run back along its chord
+                cut[back, 1] = 0.5 * (own[back, 0] + own[back, 2])
+                own = segments_from_points(cut, local)
+            hooked = untangle.unhook(own)
+            if hooked is not None:
+                cut = hooked
         if cut is not None:
             pts[sl] = cut
     if np.array_equal(pts, cs.points):
         return cs
-    out = CurveSet(pts, cs.topology, cs.strokes, cs.transform, cs.character, cs.template,
-                   cs.origin)
-    return out if len(problems(out.outline())) < len(problems(cs.outline())) else cs
+    return CurveSet(pts, cs.topology, cs.strokes, cs.transform, cs.character, cs.template,
+                    cs.origin)

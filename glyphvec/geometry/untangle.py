@@ -33,8 +33,9 @@ nearly straight curve whose control point lies within ``HOOK_PX`` of the point, 
 its last fraction of a pixel turns back against the next curve: an F's crossbar corner)
 is made straight, and so is a stub there (a curve shorter than ``STUB_PX``, whose
 control point only turns it back).  A longer hook, up to ``FOLD_PX``, whose fold lies
-along the curve beside it (it turns within ``FOLD_GAP_PX`` of it) is cut at its turn
-instead: both curves become the exact pieces of themselves that stay, meeting there.
+along the curve beside it (within ``FOLD_GAP_PX`` of it) is cut instead: where it leaves
+that curve clear of turning back, or else at its turn; both curves become the exact
+pieces of themselves that stay, meeting there.
 """
 from __future__ import annotations
 
@@ -44,7 +45,7 @@ from glyphvec.constants import RES
 from glyphvec.geometry.curves import segments_from_points
 from glyphvec.geometry.outline import Outline, eval_quad
 from glyphvec.geometry.raster import coverage
-from glyphvec.geometry.structure import FLATTEN, _ring, cusps  # the check's flattening
+from glyphvec.geometry.structure import FLATTEN, _ring, cusps, doubled_back  # the check's own
 
 #: the longest loop cut out (its length along the contour, pixels at 128²): points a pixel
 #: or two out of order make a loop of a few pixels; a longer one can be a piece of the
@@ -83,8 +84,12 @@ STUB_PX = 0.5
 #: that cutting it at the turn changes the fill by no more than a strip that long and
 #: ``FOLD_GAP_PX`` wide could hold
 FOLD_PX = 3.0
-#: ... where the fold's turn lies within this of the curve beside it (pixels at 128²)
+#: ... where the fold lies within this of the curve beside it (pixels at 128²)
 FOLD_GAP_PX = 0.5
+#: a fold is cut where, cut there, the outline turns by less than this (degrees): clear of
+#: the check's ``structure.CUSP_DEG`` (175°), so that the glyph stays clean once its font
+#: units are rounded
+FOLD_TURN_DEG = 170.0
 #: at most this many loops cut from one contour
 MAX_CUTS = 4
 
@@ -317,56 +322,87 @@ def unhook(seg: np.ndarray, max_px: float = HOOK_PX, res: int = RES) -> np.ndarr
 
 def cut_folds(seg: np.ndarray, others=(), max_px: float = FOLD_PX,
               res: int = RES) -> np.ndarray | None:
-    """(n, 3, 2) closed chain → its (n, 2, 2) points with each fold cut at its turn, or
-    None where there is none.  A fold: at a point where the outline turns back
+    """(n, 3, 2) closed chain → its (n, 2, 2) points with each fold cut, or None where
+    there is none.  A fold: at a point where the outline turns back
     (:func:`glyphvec.geometry.structure.cusps`), the curve into it runs on past it (or
     the curve out of it runs back before it) along its chord by at most ``max_px``, and
-    turns within ``FOLD_GAP_PX`` of the curve beside it, which it ran back along.  Both
-    curves are cut there, each to the exact piece of its quadratic that stays, and meet at
-    the turn, so the point moves along the curve beside it to where the fold turned; kept
-    only where the point no longer turns back and the fill of the glyph (this contour and
-    its ``others``, (m, 3, 2) chains) changes by no more than a strip ``max_px`` long and
-    ``FOLD_GAP_PX`` wide (pixels² at ``res``)."""
+    runs back along the curve beside it, within ``FOLD_GAP_PX`` of it.  Both curves are
+    cut where the fold stops turning back (:func:`_fold_cuts`), each to the exact piece of
+    its quadratic that stays, and meet there, so the point moves along the curve beside it
+    toward where the fold turned; kept only where the point no longer turns back and the
+    fill of the glyph (this contour and its ``others``, (m, 3, 2) chains) changes by no
+    more than a strip ``max_px`` long and ``FOLD_GAP_PX`` wide (pixels² at ``res``)."""
     n = len(seg)
     nxt = (np.arange(n) + 1) % n
     pts, done = seg[:, :2].copy(), False
+
+    def kept(new: np.ndarray, s: np.ndarray, k: int) -> bool:
+        after = segments_from_points(new, nxt)
+        return (not cusps(after)[k]
+                and fill_change(s, after, others, res) <= max_px * FOLD_GAP_PX)
+
     for k in np.nonzero(cusps(seg))[0]:
         s = segments_from_points(pts, nxt)
         for c, end in (((k - 1) % n, True), (k, False)):
             if not 0.0 < overshoot(s[c], end) * res <= max_px:
                 continue
-            new = _fold_cut(s, pts, c, end, res)
-            if new is None:
-                continue
-            after = segments_from_points(new, nxt)
-            if (not cusps(after)[k]
-                    and fill_change(s, after, others, res) <= max_px * FOLD_GAP_PX):
+            new = next((x for x in _fold_cuts(s, pts, c, end, res)
+                        if kept(x, s, k)), None)
+            if new is not None:
                 pts, done = new, True
                 break
     return pts if done else None
 
 
-def _fold_cut(s: np.ndarray, pts: np.ndarray, c: int, end: bool,
-              res: int) -> np.ndarray | None:
-    """:func:`cut_folds`' cut of curve ``c`` of chain ``s`` (points ``pts``) at its turn
-    past its end (``end``) or before its start, with the curve beside it, or None where
-    the turn lies further than ``FOLD_GAP_PX`` from that curve."""
+def _fold_cuts(s: np.ndarray, pts: np.ndarray, c: int, end: bool,
+               res: int) -> list[np.ndarray]:
+    """:func:`cut_folds`' cuts to try, in turn, of curve ``c`` of chain ``s`` (points
+    ``pts``), which folds past its end (``end``) or before its start along the curve
+    beside it.  Walked from the point toward the fold's turn while it lies within
+    ``FOLD_GAP_PX`` of that curve: the first place where the outline, cut there, turns by
+    less than ``FOLD_TURN_DEG`` and the piece left does not run back along itself; then
+    its turn, if that lies within ``FOLD_GAP_PX`` of the curve beside.  The curve beside
+    is cut at its point nearest the cut, and the two meet where the folded curve was
+    cut."""
     n = len(s)
     curve = s[c]
     tt, along = _along(curve, 256)
-    t = float(tt[np.argmax(along) if end else np.argmin(along)])
-    kept = piece(curve, 0.0, t) if end else piece(curve, t, 1.0)
-    turn = kept[2] if end else kept[0]
+    turn = int(np.argmax(along) if end else np.argmin(along))
     b = (c + 1) % n if end else (c - 1) % n  # the curve beside, which the fold ran along
     on = eval_quad(s[b][None], tt[None])[0]
-    i = int(np.argmin(np.linalg.norm(on - turn, axis=1)))
-    if np.linalg.norm(on[i] - turn) * res > FOLD_GAP_PX or i in (0, len(tt) - 1):
-        return None
-    beside = piece(s[b], float(tt[i]), 1.0) if end else piece(s[b], 0.0, float(tt[i]))
-    out = pts.copy()
-    out[c] = kept[:2]
-    out[b] = (turn, beside[1]) if end else beside[:2]
-    return out
+    at = eval_quad(curve[None], tt[None])[0]
+    near = np.linalg.norm(at[:, None] - on[None], axis=2)
+    last = len(tt) - 1
+    clear = np.cos(np.radians(FOLD_TURN_DEG))
+
+    def cut_at(q: int, turned: bool) -> np.ndarray | None:
+        i = int(np.argmin(near[q]))
+        if near[q, i] * res > FOLD_GAP_PX or i in (0, last) or q in (0, last):
+            return None
+        kept = piece(curve, 0.0, float(tt[q])) if end else piece(curve, float(tt[q]), 1.0)
+        beside = piece(s[b], float(tt[i]), 1.0) if end else piece(s[b], 0.0, float(tt[i]))
+        cut = kept[2] if end else kept[0]
+        t_in, t_out = ((cut - kept[1], beside[1] - cut) if end
+                       else (cut - beside[1], kept[1] - cut))
+        norm = np.linalg.norm(t_in) * np.linalg.norm(t_out)
+        if not turned and (norm <= 1e-24 or (t_in @ t_out) / norm < clear
+                           or doubled_back(kept[None])[0]):
+            return None  # cut here, it would still turn back (or nearly), or run back
+        out = pts.copy()
+        out[c] = kept[:2]
+        out[b] = (cut, beside[1]) if end else beside[:2]
+        return out
+
+    cuts = []
+    for q in range(last - 1, turn - 1, -1) if end else range(1, turn + 1):
+        if near[q].min() * res > FOLD_GAP_PX:
+            break  # it has left the curve beside
+        out = cut_at(q, False)
+        if out is not None:
+            cuts.append(out)
+            break
+    out = cut_at(turn, True)
+    return cuts if out is None else cuts + [out]
 
 
 def _chord(curve: np.ndarray) -> float:
