@@ -15,8 +15,8 @@ from glyphvec.geometry.fitting import straighten_folds, untangled
 from glyphvec.geometry.structure import cusps, problems
 from glyphvec.geometry.untangle import (FOLD_GAP_PX, FOLD_PX, HOOK_PX, MAX_LOOP_PX,
                                         MAX_THIN_LOOP_PX, STUB_PX, _along, crossings,
-                                        cut_folds, cut_loops, fill_change, overshoot, piece,
-                                        unhook)
+                                        _turns, cut_folds, cut_loops, fill_change, overshoot,
+                                        piece, unhook)
 
 
 def _straight(points):
@@ -435,6 +435,28 @@ def test_a_piece_of_a_quadratic_is_exactly_that_part_of_it():
         want = (1 - t) ** 2 * seg[0] + 2 * (1 - t) * t * seg[1] + t * t * seg[2]
         got = (1 - s) ** 2 * p[0] + 2 * (1 - s) * s * p[1] + s * s * p[2]
         np.testing.assert_allclose(got, want, atol=1e-12)
+
+
+def test_the_fold_walks_turns_at_once_are_those_of_the_pieces_it_would_cut():
+    # _fold_cuts tries a cut only where _turns, all its parameters at once, says the
+    # outline would turn by less than FOLD_TURN_DEG: the same cosine as the two pieces'
+    # own tangents at the cut, for a fold past a curve's end and one before its start
+    rng = np.random.default_rng(3)
+    tt = np.linspace(0.0, 1.0, 33)
+    for end in (True, False):
+        for _ in range(5):
+            curve, beside = rng.random((3, 2)), rng.random((3, 2))
+            nearest = rng.integers(1, len(tt) - 1, len(tt))
+            got = _turns(curve, beside, tt, nearest, end)
+            for q in range(1, len(tt) - 1):
+                t, u = float(tt[q]), float(tt[nearest[q]])
+                kept = piece(curve, 0.0, t) if end else piece(curve, t, 1.0)
+                other = piece(beside, u, 1.0) if end else piece(beside, 0.0, u)
+                cut = kept[2] if end else kept[0]
+                t_in, t_out = ((cut - kept[1], other[1] - cut) if end
+                               else (cut - other[1], kept[1] - cut))
+                want = t_in @ t_out / (np.linalg.norm(t_in) * np.linalg.norm(t_out))
+                assert abs(got[q] - want) < 1e-9
 
 
 def test_cusps_of_several_contours_at_once_match_each_contour_alone():

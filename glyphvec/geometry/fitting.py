@@ -610,9 +610,12 @@ def _untangled(cs: CurveSet) -> CurveSet:
             counted[id(c)] = len(problems(c.outline()))
         return counted[id(c)]
 
-    cut = _untangle_step(cs, False)  # cs itself where there is nothing to cut
+    seg = cs.segments
+    turned = _turned(cs, seg)  # found once for both steps where the first changes nothing
+    cut = _untangle_step(cs, False, turned, seg)  # cs itself where there is nothing to cut
     start = cut if cut is not cs and count(cut) < count(cs) else cs
-    folded = _untangle_step(start, True)
+    folded = (_untangle_step(cs, True, turned, seg) if start is cs
+              else _untangle_step(start, True))
     best = folded if folded is not start and count(folded) < count(start) else start
     if cut is not cs and start is cs:  # the loops, kept with the folds cut after them
         both = _untangle_step(cut, True)
@@ -621,35 +624,52 @@ def _untangled(cs: CurveSet) -> CurveSet:
     return best
 
 
-def _untangle_step(cs: CurveSet, folds: bool) -> CurveSet:
-    """One step of :func:`_untangled`: loops and hooks, or (``folds``) folds, on the
-    contours that need them; ``cs`` itself where nothing changes."""
-    import shapely
-    from glyphvec.geometry import untangle
-    from glyphvec.geometry.structure import FLATTEN, _ring, cusps, doubled_back
-    seg = cs.segments
+def _turned(cs: CurveSet, seg: np.ndarray | None = None) -> np.ndarray:
+    """Which of ``cs``'s contours turn back at a point (``seg``: its segments, where
+    they are at hand)."""
+    from glyphvec.geometry.structure import cusps
     nxt = cs.topology.next_index()
     prev = np.empty_like(nxt)
     prev[nxt] = np.arange(len(nxt))
+    return np.bincount(cs.topology.loop_of()[cusps(cs.segments if seg is None else seg,
+                                                   prev)],
+                       minlength=cs.topology.n_loops) > 0
+
+
+def _untangle_step(cs: CurveSet, folds: bool, turned: np.ndarray | None = None,
+                   seg: np.ndarray | None = None) -> CurveSet:
+    """One step of :func:`_untangled`: loops and hooks, or (``folds``) folds, on the
+    contours that need them; ``cs`` itself where nothing changes.  ``turned`` and
+    ``seg``: :func:`_turned` of ``cs`` and its segments, where they are known."""
+    import shapely
+    from glyphvec.geometry import untangle
+    from glyphvec.geometry.structure import FLATTEN, _ring, doubled_back
+    if seg is None:
+        seg = cs.segments
+    nxt = cs.topology.next_index()
     loop = cs.topology.loop_of()
     # which contours turn back at a point or cross themselves: all of the glyph's at once
-    turned = np.bincount(loop[cusps(seg, prev)], minlength=cs.topology.n_loops) > 0
-    if folds and not turned.any():
-        return cs
-    rings = shapely.linearrings(_ring(seg), indices=np.repeat(loop, FLATTEN))
-    simple = shapely.is_simple(rings)
-    if not (turned | ~simple).any():
-        return cs
+    if turned is None:
+        turned = _turned(cs, seg)
+    if folds:  # only the contours that turn back at a point
+        if not turned.any():
+            return cs
+        rings = simple = None
+    else:
+        rings = shapely.linearrings(_ring(seg), indices=np.repeat(loop, FLATTEN))
+        simple = shapely.is_simple(rings)
+        if not (turned | ~simple).any():
+            return cs
     pts, base = cs.points.copy(), 0
     for li, n in enumerate(cs.topology.loop_sizes):
         sl = slice(base, base + n)
         base += n
-        if not turned[li] and (simple[li] or folds):
+        if not turned[li] and (folds or simple[li]):
             continue
         local = (np.arange(n) + 1) % n
         own = seg[sl]
         now = segments_from_points(pts, nxt)
-        others = [now[loop == j] for j in range(len(rings)) if j != li]
+        others = [now[loop == j] for j in range(cs.topology.n_loops) if j != li]
         if folds:  # a hook too long to undo
             cut = untangle.cut_folds(own, others=others)
         else:

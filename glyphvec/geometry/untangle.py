@@ -213,10 +213,19 @@ def fill_change(before: np.ndarray, after: np.ndarray, others=(), res: int = RES
     filled render can show of a change to the contour.  Both are rendered as the metric's
     IoU and a font's renderer fill them (FreeType, non-zero winding), ``FILL_SUPERSAMPLE``
     times finer than ``res``, and their coverage compared."""
+    return _fill_change(_fill(before, others, res), after, others, res)
+
+
+def _fill(contour: np.ndarray, others, res: int) -> np.ndarray:
+    """:func:`fill_change`'s render of one contour and the glyph's ``others``."""
     k = FILL_SUPERSAMPLE
-    a = coverage(Outline([before, *others]), res * k).astype(np.float64)
-    b = coverage(Outline([after, *others]), res * k).astype(np.float64)
-    return float(np.abs(a - b).sum()) / (k * k)
+    return coverage(Outline([contour, *others]), res * k).astype(np.float64)
+
+
+def _fill_change(before: np.ndarray, after: np.ndarray, others, res: int) -> float:
+    """:func:`fill_change` with the render ``before`` made already (:func:`_fill`)."""
+    k = FILL_SUPERSAMPLE
+    return float(np.abs(before - _fill(after, others, res)).sum()) / (k * k)
 
 
 def cut_loops(seg: np.ndarray, max_px: float = MAX_LOOP_PX, res: int = RES, others=(),
@@ -336,18 +345,22 @@ def cut_folds(seg: np.ndarray, others=(), max_px: float = FOLD_PX,
     nxt = (np.arange(n) + 1) % n
     pts, done = seg[:, :2].copy(), False
 
-    def kept(new: np.ndarray, s: np.ndarray, k: int) -> bool:
+    def kept(new: np.ndarray, s: np.ndarray, k: int, before: list) -> bool:
         after = segments_from_points(new, nxt)
-        return (not cusps(after)[k]
-                and fill_change(s, after, others, res) <= max_px * FOLD_GAP_PX)
+        if cusps(after)[k]:
+            return False
+        if not before:  # the fill before, rendered once for the cuts at this point
+            before.append(_fill(s, others, res))
+        return _fill_change(before[0], after, others, res) <= max_px * FOLD_GAP_PX
 
     for k in np.nonzero(cusps(seg))[0]:
         s = segments_from_points(pts, nxt)
+        before: list = []
         for c, end in (((k - 1) % n, True), (k, False)):
             if not 0.0 < overshoot(s[c], end) * res <= max_px:
                 continue
             new = next((x for x in _fold_cuts(s, pts, c, end, res)
-                        if kept(x, s, k)), None)
+                        if kept(x, s, k, before)), None)
             if new is not None:
                 pts, done = new, True
                 break
@@ -371,7 +384,9 @@ def _fold_cuts(s: np.ndarray, pts: np.ndarray, c: int, end: bool,
     b = (c + 1) % n if end else (c - 1) % n  # the curve beside, which the fold ran along
     on = eval_quad(s[b][None], tt[None])[0]
     at = eval_quad(curve[None], tt[None])[0]
-    near = np.linalg.norm(at[:, None] - on[None], axis=2)
+    dx, dy = at[:, None, 0] - on[None, :, 0], at[:, None, 1] - on[None, :, 1]
+    near = np.sqrt(dx * dx + dy * dy)  # each of its points from each of the curve beside
+    gap = near.min(1) * res  # how far each of its points lies from the curve beside
     last = len(tt) - 1
     clear = np.cos(np.radians(FOLD_TURN_DEG))
 
@@ -393,16 +408,44 @@ def _fold_cuts(s: np.ndarray, pts: np.ndarray, c: int, end: bool,
         out[b] = (cut, beside[1]) if end else beside[:2]
         return out
 
+    nearest = near.argmin(1)
+    rough = _turns(curve, s[b], tt, nearest, end) >= clear - 1e-6  # cut_at decides
     cuts = []
     for q in range(last - 1, turn - 1, -1) if end else range(1, turn + 1):
-        if near[q].min() * res > FOLD_GAP_PX:
+        if gap[q] > FOLD_GAP_PX:
             break  # it has left the curve beside
+        if not rough[q] or nearest[q] in (0, last):
+            continue  # it would turn back there (or nearly), or leave the curve beside
         out = cut_at(q, False)
         if out is not None:
             cuts.append(out)
             break
     out = cut_at(turn, True)
     return cuts if out is None else cuts + [out]
+
+
+def _turns(curve: np.ndarray, beside: np.ndarray, tt: np.ndarray, nearest: np.ndarray,
+           end: bool) -> np.ndarray:
+    """For each parameter of ``tt``, the cosine of the outline's turn where
+    :func:`_fold_cuts` would cut the (3, 2) quadratic ``curve`` there and ``beside`` at
+    its parameter ``tt[nearest]``: the same tangents as its ``cut_at`` takes, for all
+    the parameters at once (so that only those it keeps are tried one by one)."""
+    a, b, e = curve
+    u = tt[nearest]
+    at = eval_quad(curve[None], tt[None])[0]
+    on = eval_quad(beside[None], u[None])[0]
+    ba, bb, be = beside
+    if end:  # the curve kept up to t, the curve beside from u: their controls
+        t_in = at - (a + tt[:, None] * (b - a))
+        tan = 2 * (1 - u)[:, None] * (bb - ba) + 2 * u[:, None] * (be - bb)
+        t_out = on + 0.5 * (1 - u)[:, None] * tan - at
+    else:  # the curve beside up to u, the curve kept from t
+        t_in = at - (ba + u[:, None] * (bb - ba))
+        tan = 2 * (1 - tt)[:, None] * (b - a) + 2 * tt[:, None] * (e - b)
+        t_out = 0.5 * (1 - tt)[:, None] * tan
+    norm = np.linalg.norm(t_in, axis=1) * np.linalg.norm(t_out, axis=1)
+    cos = (t_in * t_out).sum(1) / np.maximum(norm, 1e-300)
+    return np.where(norm <= 1e-24, -2.0, cos)
 
 
 def _chord(curve: np.ndarray) -> float:
