@@ -377,6 +377,34 @@ def test_a_fold_that_leaves_the_curve_beside_before_its_turn_is_cut_where_it_lea
     assert problems(untangled(cs).outline()) == []
 
 
+#: contour 0 of an L as XJJ drew it for FreeFarsi Bold Italic, pixels at 128²: curve 5
+#: leaves point 5 heading back along curve 4 (the foot's underside) for 5.2 px
+FREEFARSI_L = np.array([
+    [40.93, 16.82, 50.0, 18.12], [50.0, 22.97, 40.61, 59.69], [33.8, 84.34, 29.73, 101.66],
+    [26.7, 107.74, 11.73, 110.46], [12.81, 114.68, 16.7, 114.99],
+    [55.37, 114.81, 44.34, 114.77], [56.68, 114.69, 71.79, 115.01],
+    [99.56, 115.32, 115.63, 81.3], [112.7, 79.63, 99.05, 96.74], [86.31, 105.82, 76.79, 110.85],
+    [53.03, 108.73, 56.29, 90.57], [61.68, 71.94, 67.89, 48.3], [71.47, 35.08, 74.06, 23.18],
+    [79.65, 18.5, 94.38, 17.82], [92.09, 13.45, 27.51, 11.41]]).reshape(-1, 2, 2) / 128
+
+
+def test_a_fold_of_a_few_pixels_along_the_curve_beside_is_cut():
+    # longer than the 3 px the rule stopped at before the thirty-sixth session
+    cs = _cs(FREEFARSI_L)
+    seg = cs.segments
+    assert problems(cs.outline()) == ["contour 0: doubles back over a neighbour at point 5"]
+    assert 3.0 < overshoot(seg[5], False) * 128 <= FOLD_PX
+    assert cut_folds(seg, max_px=3.0) is None
+    out = untangled(cs)
+    assert problems(out.outline()) == []
+    moved = sorted(set(np.nonzero(np.any(out.points != cs.points, axis=2))[0].tolist()))
+    assert moved == [4, 5]  # the two curves at the point, nothing else
+    new = out.segments
+    beside = eval_quad(seg[4:5], np.linspace(0, 1, 2049)[None])[0]
+    assert np.linalg.norm(beside - new[5, 0], axis=1).min() * 128 <= FOLD_GAP_PX
+    assert fill_change(seg, new) <= FOLD_PX * FOLD_GAP_PX
+
+
 #: contour 0 of an X as XJJ drew it for FreeFarsi Bold Italic, pixels at 128²: curve 4
 #: leaves point 4 heading back along curve 3 for 1.3 px, but turns 1.1 px off it, and
 #: leaves it before any place where a cut would stop the point turning back

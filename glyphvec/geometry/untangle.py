@@ -82,8 +82,10 @@ STUB_PX = 0.5
 #: point (FreeFarsi Bold Italic's T, 1.5 px back along the bar's edge before it turns;
 #: undoing it moves the curve's bulge) whose fold lies along the curve beside it, so
 #: that cutting it at the turn changes the fill by no more than a strip that long and
-#: ``FOLD_GAP_PX`` wide could hold
-FOLD_PX = 3.0
+#: ``FOLD_GAP_PX`` wide could hold.  (3 until issue 19's thirty-sixth session, which
+#: left the same face's L, 5.2 px back along its foot, and M PLUS 2 Thin's P turned
+#: back; at 8, a decorative U cut 4.35 → 4.57 px: docs/accuracy.md, structure.)
+FOLD_PX = 6.0
 #: ... where the fold lies within this of the curve beside it (pixels at 128²)
 FOLD_GAP_PX = 0.5
 #: a fold is cut where, cut there, the outline turns by less than this (degrees): clear of
