@@ -118,9 +118,10 @@ def crossings(seg: np.ndarray, k: int = FLATTEN) -> list[tuple[float, float]]:
     u1 < u2, of positions along the contour in curves (curve index + t)."""
     P = _ring(seg, k)
     N = len(P)
-    d = np.roll(P, -1, 0) - P
-    i, j = np.triu_indices(N, 2)
-    keep = ~((i == 0) & (j == N - 1))  # the closing edge meets the first
+    Q = np.roll(P, -1, 0)
+    d = Q - P
+    i, j = _near_edges(np.minimum(P, Q), np.maximum(P, Q), k)
+    keep = (j >= i + 2) & ~((i == 0) & (j == N - 1))  # the closing edge meets the first
     i, j = i[keep], j[keep]
     r, s, w = d[i], d[j], P[j] - P[i]
     den = r[:, 0] * s[:, 1] - r[:, 1] * s[:, 0]
@@ -130,6 +131,23 @@ def crossings(seg: np.ndarray, k: int = FLATTEN) -> list[tuple[float, float]]:
     y = (w[:, 0] * r[:, 1] - w[:, 1] * r[:, 0]) / den
     hit = np.nonzero(ok & (x >= 0) & (x < 1) & (y >= 0) & (y < 1))[0]
     return [((i[h] + x[h]) / k, (j[h] + y[h]) / k) for h in hit]
+
+
+def _near_edges(lo: np.ndarray, hi: np.ndarray, k: int) -> tuple[np.ndarray, np.ndarray]:
+    """The pairs (i, j), i <= j, of a flattening's edges (their boxes ``lo``, ``hi``,
+    ``k`` edges a curve) whose curves' boxes meet, in the order of ``np.triu_indices``:
+    only they can cross, and :func:`crossings` tests no others."""
+    n = len(lo) // k
+    clo, chi = lo.reshape(n, k, 2).min(1) - 1e-9, hi.reshape(n, k, 2).max(1) + 1e-9
+    meet = np.all((clo[:, None] <= chi[None]) & (clo[None] <= chi[:, None]), axis=2)
+    a, b = np.nonzero(np.triu(meet))
+    r = np.arange(k)
+    i = (a[:, None, None] * k + r[None, :, None] + 0 * r[None, None, :]).ravel()
+    j = (b[:, None, None] * k + 0 * r[None, :, None] + r[None, None, :]).ravel()
+    keep = i <= j
+    i, j = i[keep], j[keep]
+    order = np.lexsort((j, i))
+    return i[order], j[order]
 
 
 def _length(P: np.ndarray, u1: float, u2: float, k: int = FLATTEN) -> float:
