@@ -487,6 +487,44 @@ def test_the_fold_walks_turns_at_once_are_those_of_the_pieces_it_would_cut():
                 assert abs(got[q] - want) < 1e-9
 
 
+def test_crossings_are_those_of_every_pair_of_edges_in_the_same_order():
+    # crossings tests only the edges of curves whose boxes meet: the same crossings as
+    # testing every pair of the flattening's edges, found in the same order
+    from glyphvec.geometry.structure import FLATTEN, _ring
+
+    def every_pair(seg, k=FLATTEN):
+        P = _ring(seg, k)
+        N = len(P)
+        d = np.roll(P, -1, 0) - P
+        found = []
+        for i in range(N):
+            for j in range(i + 2, N):
+                if i == 0 and j == N - 1:
+                    continue
+                r, s, w = d[i], d[j], P[j] - P[i]
+                den = r[0] * s[1] - r[1] * s[0]
+                if abs(den) <= 1e-18:
+                    continue
+                x = (w[0] * s[1] - w[1] * s[0]) / den
+                y = (w[0] * r[1] - w[1] * r[0]) / den
+                if 0 <= x < 1 and 0 <= y < 1:
+                    found.append(((i + x) / k, (j + y) / k))
+        return found
+
+    rng = np.random.default_rng(5)
+    n_found = 0
+    for _ in range(12):
+        seg = rng.random((int(rng.integers(3, 9)), 3, 2))
+        seg[:, 2] = np.roll(seg[:, 0], -1, 0)
+        want = every_pair(seg)
+        got = crossings(seg)
+        n_found += len(want)
+        assert len(got) == len(want)
+        np.testing.assert_allclose(np.array(got).reshape(-1, 2), np.array(want).reshape(-1, 2),
+                                   atol=1e-12)
+    assert n_found > 12  # random chains cross themselves
+
+
 def test_cusps_of_several_contours_at_once_match_each_contour_alone():
     q = np.array([[56.85, 92.87, 69.86, 94.95], [71.34, 94.79, 77.00, 100.90],
                   [75.40, 98.21, 78.69, 104.00], [84.26, 113.50, 93.79, 117.13],
