@@ -142,8 +142,8 @@ def _near_edges(lo: np.ndarray, hi: np.ndarray, k: int) -> tuple[np.ndarray, np.
     meet = np.all((clo[:, None] <= chi[None]) & (clo[None] <= chi[:, None]), axis=2)
     a, b = np.nonzero(np.triu(meet))
     r = np.arange(k)
-    i = (a[:, None, None] * k + r[None, :, None] + 0 * r[None, None, :]).ravel()
-    j = (b[:, None, None] * k + 0 * r[None, :, None] + r[None, None, :]).ravel()
+    i, j = (x.ravel() for x in np.broadcast_arrays(a[:, None, None] * k + r[None, :, None],
+                                                   b[:, None, None] * k + r[None, None, :]))
     keep = i <= j
     i, j = i[keep], j[keep]
     order = np.lexsort((j, i))
