@@ -389,7 +389,7 @@ FREEFARSI_L = np.array([
 
 
 def test_a_fold_of_a_few_pixels_along_the_curve_beside_is_cut():
-    # longer than the 3 px the rule stopped at before the thirty-sixth session
+    # longer than the 3 px the rule stopped at before the thirty-seventh session
     cs = _cs(FREEFARSI_L)
     seg = cs.segments
     assert problems(cs.outline()) == ["contour 0: doubles back over a neighbour at point 5"]

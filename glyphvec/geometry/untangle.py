@@ -82,7 +82,7 @@ STUB_PX = 0.5
 #: point (FreeFarsi Bold Italic's T, 1.5 px back along the bar's edge before it turns;
 #: undoing it moves the curve's bulge) whose fold lies along the curve beside it, so
 #: that cutting it at the turn changes the fill by no more than a strip that long and
-#: ``FOLD_GAP_PX`` wide could hold.  (3 until issue 19's thirty-sixth session, which
+#: ``FOLD_GAP_PX`` wide could hold.  (3 until issue 19's thirty-seventh session, which
 #: left the same face's L, 5.2 px back along its foot, and M PLUS 2 Thin's P turned
 #: back; at 8, a decorative U cut 4.35 → 4.57 px: docs/accuracy.md, structure.)
 FOLD_PX = 6.0
