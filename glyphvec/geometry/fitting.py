@@ -624,15 +624,13 @@ def _untangled(cs: CurveSet) -> CurveSet:
     return best
 
 
-def _turned(cs: CurveSet, seg: np.ndarray | None = None) -> np.ndarray:
-    """Which of ``cs``'s contours turn back at a point (``seg``: its segments, where
-    they are at hand)."""
+def _turned(cs: CurveSet, seg: np.ndarray) -> np.ndarray:
+    """Which of ``cs``'s contours (its segments ``seg``) turn back at a point."""
     from glyphvec.geometry.structure import cusps
     nxt = cs.topology.next_index()
     prev = np.empty_like(nxt)
     prev[nxt] = np.arange(len(nxt))
-    return np.bincount(cs.topology.loop_of()[cusps(cs.segments if seg is None else seg,
-                                                   prev)],
+    return np.bincount(cs.topology.loop_of()[cusps(seg, prev)],
                        minlength=cs.topology.n_loops) > 0
 
 

@@ -450,19 +450,14 @@ def _turns(curve: np.ndarray, beside: np.ndarray, tt: np.ndarray, nearest: np.nd
     :func:`_fold_cuts` would cut the (3, 2) quadratic ``curve`` there and ``beside`` at
     its parameter ``tt[nearest]``: the same tangents as its ``cut_at`` takes, for all
     the parameters at once (so that only those it keeps are tried one by one)."""
-    a, b, e = curve
-    u = tt[nearest]
-    at = eval_quad(curve[None], tt[None])[0]
-    on = eval_quad(beside[None], u[None])[0]
-    ba, bb, be = beside
-    if end:  # the curve kept up to t, the curve beside from u: their controls
-        t_in = at - (a + tt[:, None] * (b - a))
-        tan = 2 * (1 - u)[:, None] * (bb - ba) + 2 * u[:, None] * (be - bb)
-        t_out = on + 0.5 * (1 - u)[:, None] * tan - at
+    t, u = tt[:, None], tt[nearest][:, None]
+    at, on = _at(curve, t), _at(beside, u)
+    if end:  # the curve kept up to t, the curve beside from u (piece's controls)
+        t_in = at - (curve[0] + 0.5 * t * _tangent(curve, 0.0))
+        t_out = on + 0.5 * (1 - u) * _tangent(beside, u) - at
     else:  # the curve beside up to u, the curve kept from t
-        t_in = at - (ba + u[:, None] * (bb - ba))
-        tan = 2 * (1 - tt)[:, None] * (b - a) + 2 * tt[:, None] * (e - b)
-        t_out = 0.5 * (1 - tt)[:, None] * tan
+        t_in = at - (beside[0] + 0.5 * u * _tangent(beside, 0.0))
+        t_out = 0.5 * (1 - t) * _tangent(curve, t)
     norm = np.linalg.norm(t_in, axis=1) * np.linalg.norm(t_out, axis=1)
     cos = (t_in * t_out).sum(1) / np.maximum(norm, 1e-300)
     return np.where(norm <= 1e-24, -2.0, cos)
