@@ -5,6 +5,7 @@ an on-curve point, Chamfer px and IoU (the metric), and the time per font.
 
     python bench/clean.py FONT... [--max-error 0.25] [--markdown OUT.md] [--model M]
                           [--outputs network,--no-refine,refined,adaptive] [--problems]
+                          [--shifts 1|3|5]
 
 --problems lists each glyph that is not clean on stderr: output, face, letter, and what
 structure.problems() says about it.
@@ -68,8 +69,11 @@ def run() -> None:
                     help="which rows, comma-separated (network alone is the fastest)")
     ap.add_argument("--problems", action="store_true",
                     help="list each glyph that is not clean (output, face, letter, why)")
+    ap.add_argument("--shifts", type=int, default=1, choices=(1, 3, 5),
+                    help="the network on the picture moved by whole pixels, averaged "
+                         "(vectorize --shifts)")
     args = ap.parse_args()
-    pred = Predictor(args.model, "cpu")
+    pred = Predictor(args.model, "cpu", shifts=args.shifts)
     # "network": the model's curves, folds straightened (what `glyphvec eval --no-refine`
     # scores); "--no-refine": what `vectorize --no-refine` writes (a glyph that is still
     # not clean fitted to its outline without the polish); a polish starts beneath a local

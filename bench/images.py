@@ -109,6 +109,9 @@ def main() -> None:
     ap.add_argument("--no-refine", action="store_true", help="what --no-refine writes")
     ap.add_argument("--refine-steps", type=int, default=None)
     ap.add_argument("--json", action="store_true")
+    ap.add_argument("--shifts", type=int, default=1, choices=(1, 3, 5),
+                    help="the network on the picture moved by whole pixels, averaged "
+                         "(vectorize --shifts)")
     args = ap.parse_args()
     kinds = args.kinds.split(",")
     try:
@@ -118,7 +121,7 @@ def main() -> None:
         ap.error(str(e))
     steps = 0 if args.no_refine else args.refine_steps
     try:
-        pred = Predictor(args.model)
+        pred = Predictor(args.model, shifts=args.shifts)
         rows = run(pred, args.fonts, kinds, steps)
     except GlyphvecError as e:  # a font or model that cannot be read: one line
         sys.exit(f"bench/images.py: {e}")

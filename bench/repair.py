@@ -173,6 +173,9 @@ def main():
     ap.add_argument("--combined", action="store_true",
                     help="the combined corruptions and the synthetic scans instead "
                          "(salt-pepper, erase+salt-pepper, blur+specks, cut+noise, scan)")
+    ap.add_argument("--shifts", type=int, default=1, choices=(1, 3, 5),
+                    help="the network on the picture moved by whole pixels, averaged "
+                         "(vectorize --shifts)")
     args = ap.parse_args()
     for f in (args.out, args.json, args.sheet):  # refused before the run, not after it
         if f is not None and not os.access(Path(f).resolve().parent, os.W_OK):
@@ -192,7 +195,7 @@ def main():
                 () if args.local_passes == "none" else map(int, args.local_passes.split(",")))
         except ValueError:
             ap.error(f"--local-passes {args.local_passes!r}: pass numbers like 0,4, or 'none'")
-    pred = Predictor(args.model, "cpu")
+    pred = Predictor(args.model, "cpu", shifts=args.shifts)
     rng = np.random.default_rng(args.seed)
     methods = ("glyphvec repair", "glyphvec network only", "potrace")
     err = {(m, k): [] for m in methods for k in kinds}

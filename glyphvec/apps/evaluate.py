@@ -38,13 +38,16 @@ def as_written(outline):
 
 
 def evaluate(items, model=None, against=None, letters=None, device="auto", log=print,
-             refine_steps: int | None = None, max_error: float | None = None) -> dict:
-    """``items``: (path, face index, location, class).  Returns per-glyph/font/mean scores."""
+             refine_steps: int | None = None, max_error: float | None = None,
+             shifts: int = 1) -> dict:
+    """``items``: (path, face index, location, class).  Returns per-glyph/font/mean scores.
+    ``shifts``: the network run on each picture moved by whole pixels and its curves
+    averaged (:data:`glyphvec.apps.predict.SHIFTS`)."""
     pred = None
     ufo = _ufo_outlines(Path(against)) if against else None
     if ufo is None:
         from glyphvec.apps.predict import Predictor
-        pred = Predictor(model, device)
+        pred = Predictor(model, device, shifts=shifts)
     alphabet = letters or (pred.alphabet if pred else "ABCDEFGHIJKLMNOPQRSTUVWXYZ")
     fonts, failed, failed_fonts, per_letter = [], [], [], {}
     t_pred = t_refine = 0.0
@@ -113,6 +116,7 @@ def evaluate(items, model=None, against=None, letters=None, device="auto", log=p
         "refine_s_per_font": (t_refine / len(fonts)) if n_pred and fonts and refine_steps != 0
         else None,
         "refine_steps": refine_steps,
+        "shifts": shifts,
         "curves_per_glyph": (n_curves / n_pred) if n_pred else None,
     }
 

@@ -9,6 +9,28 @@ from glyphvec.geometry.curves import CurveSet, Topology
 
 DEFAULT_MODEL = Path(__file__).resolve().parent.parent / "weights" / "default.safetensors"
 
+#: ``shifts``: the whole-pixel moves (x, y) of the picture the network is run on.  Its
+#: points are moved back by as much and averaged (the same curve is the same part of the
+#: letter in each, so they can be): the network is not quite shift-invariant (its stride-2
+#: layers see each move at another phase), and the mean is closer than any one of them.
+#: Only along x: the frame puts a capital's top and bottom (its longer side) at the same
+#: rows in every training picture, and a picture moved along y loses corners (on the 10
+#: held-out sans, 52 % of them on a point → 46 % for five moves along y, 54.5 % along x);
+#: moves of three pixels and more are further (docs/accuracy.md, Shifts).
+SHIFTS = {1: ((0, 0),),
+          3: ((0, 0), (-1, 0), (1, 0)),
+          5: ((0, 0), (-1, 0), (1, 0), (-2, 0), (2, 0))}
+
+
+def shifted(r: np.ndarray, dx: int, dy: int) -> np.ndarray:
+    """``r`` (..., H, W) moved ``dx`` pixels along x (columns) and ``dy`` along y (rows),
+    background (0) coming in at the edges; nothing wraps around."""
+    out = np.zeros_like(r)
+    H, W = r.shape[-2:]
+    out[..., max(dy, 0): H + min(dy, 0), max(dx, 0): W + min(dx, 0)] = \
+        r[..., max(-dy, 0): H + min(-dy, 0), max(-dx, 0): W + min(-dx, 0)]
+    return out
+
 
 def loop_sizes_from_next(nxt: np.ndarray, mask: np.ndarray) -> tuple[int, ...]:
     sizes, start = [], 0
@@ -20,9 +42,13 @@ def loop_sizes_from_next(nxt: np.ndarray, mask: np.ndarray) -> tuple[int, ...]:
 
 
 class Predictor:
-    def __init__(self, model_path=None, device: str = "auto", batch: int = 64):
+    def __init__(self, model_path=None, device: str = "auto", batch: int = 64,
+                 shifts: int = 1):
         import torch
         from glyphvec.errors import GlyphvecError
+        if shifts not in SHIFTS:
+            raise ValueError(f"shifts must be one of {sorted(SHIFTS)}, not {shifts}")
+        self.shifts = shifts
         from glyphvec.model.network import load_weights
         from glyphvec.model.network import pick_device
         path = Path(model_path) if model_path else DEFAULT_MODEL
@@ -43,11 +69,13 @@ class Predictor:
 
     def identity(self) -> dict:
         """How an output names the model that made it: the file's name and SHA-256 (not
-        where it lies on this machine)."""
+        where it lies on this machine), and ``shifts`` when the network ran on more than the
+        picture as it is."""
         if not hasattr(self, "_sha256"):
             from glyphvec.files import sha256_file
             self._sha256 = sha256_file(self.path)
-        return {"model": self.path.name, "model_sha256": self._sha256}
+        return {"model": self.path.name, "model_sha256": self._sha256,
+                **({"shifts": self.shifts} if self.shifts > 1 else {})}
 
     def has(self, ch: str) -> bool:
         return ch in self.alphabet
@@ -55,7 +83,8 @@ class Predictor:
     def predict(self, rasters: list[np.ndarray], letters: list[str],
                 local: bool = True) -> list[dict]:
         """``rasters``: (R, R) uint8 ink or float [0, 1]; returns points/strokes per glyph
-        (``local=False``: without the model's local correction, if it has one)."""
+        (``local=False``: without the model's local correction, if it has one), the mean
+        over the predictor's ``shifts`` of the picture (:data:`SHIFTS`)."""
         torch = self.torch
         out = []
         for lo in range(0, len(rasters), self.batch):
@@ -63,15 +92,29 @@ class Predictor:
                                                              np.uint8 else 1.0)
                           for x in rasters[lo: lo + self.batch]])
             li = torch.tensor([self.alphabet.index(c) for c in letters[lo: lo + self.batch]])
-            with torch.no_grad():
-                o = self.model(torch.from_numpy(r)[:, None].to(self.device), li.to(self.device),
-                               local=local)
-            pts = o["points"].cpu().numpy().astype(np.float64)
-            st = o["strokes"].cpu().numpy().astype(np.float64)
+            moves = SHIFTS[self.shifts]
+            pts = st = 0.0
+            for dx, dy in moves:
+                p, s = self.moved_back(r, li, local, dx, dy)
+                pts, st = pts + p, st + s
+            pts, st = pts / len(moves), st / len(moves)
             for j, ch in enumerate(letters[lo: lo + self.batch]):
                 n = self.topologies[ch].n_curves
                 out.append({"points": pts[j, :n], "strokes": st[j, :n]})
         return out
+
+    def moved_back(self, r: np.ndarray, li, local: bool, dx: int, dy: int):
+        """The network's points and strokes (float64 arrays) for the rasters ``r`` (B, R, R)
+        moved by (``dx``, ``dy``) pixels, the points moved back onto ``r``'s canvas."""
+        torch = self.torch
+        R = r.shape[-1]
+        x = shifted(r, dx, dy) if dx or dy else r
+        with torch.no_grad():
+            o = self.model(torch.from_numpy(np.ascontiguousarray(x))[:, None].to(self.device),
+                           li.to(self.device), local=local)
+        pts = o["points"].cpu().numpy().astype(np.float64)
+        pts = pts - np.array([dx, dy], np.float64) / R
+        return pts, o["strokes"].cpu().numpy().astype(np.float64)
 
     def recognise(self, rasters) -> list[tuple[str, float]]:
         """The letter of each raster by the model's classifier, with its probability."""

@@ -184,6 +184,7 @@ class VectorizeOptions:
     refine_steps: int | None = None  # None: the default; 0: the network's curves
     max_error: float | None = None  # px at 128²: split curves until each is within it
     formats: tuple = DEFAULT_FORMATS
+    shifts: int = 1  # the network run on the picture moved by whole pixels (predict.SHIFTS)
 
 
 def _one(pred, o: VectorizeOptions, item):
@@ -210,5 +211,6 @@ def run_batch(items, opts: VectorizeOptions, jobs: int = 1):
     is one error, not one per input)."""
     from glyphvec.apps.predict import Predictor
     from glyphvec.apps.workers import map_inputs
-    pred = Predictor(opts.model, opts.device)
-    yield from map_inputs(_one, items, pred, opts.model, opts.device, opts, jobs)
+    pred = Predictor(opts.model, opts.device, shifts=opts.shifts)
+    yield from map_inputs(_one, items, pred, opts.model, opts.device, opts, jobs,
+                          shifts=opts.shifts)

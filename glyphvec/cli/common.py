@@ -1,5 +1,5 @@
 """What every command shares: messages (``log``, ``fail``), errors by kind
-(``handle_errors``), the letters option, the output folder check."""
+(``handle_errors``), the letters and shifts options, the output folder check."""
 from __future__ import annotations
 
 import functools
@@ -12,6 +12,14 @@ import click
 from glyphvec.constants import ALPHABET
 
 DEFAULT_LETTERS = ALPHABET
+
+#: ``--shifts`` of the commands that run the network on pictures (``vectorize``, ``eval``,
+#: ``repair``): glyphvec.apps.predict.SHIFTS; the value comes as a string ("1", "3", "5")
+shifts_option = click.option(
+    "--shifts", default="1", show_default=True, type=click.Choice(["1", "3", "5"]),
+    help="Run the network on the picture moved by whole pixels along x (3: by one each way; "
+         "5: by one and two) and average its curves: closer network curves for as many "
+         "times its time (docs/accuracy.md, Shifts).")
 
 
 class Ctx:

@@ -7,7 +7,8 @@ from pathlib import Path
 
 import click
 
-from glyphvec.cli.common import Ctx, check_out_dir, fail, handle_errors, log, parse_letters
+from glyphvec.cli.common import (Ctx, check_out_dir, fail, handle_errors, log, parse_letters,
+                                 shifts_option)
 
 
 # -- index / neighbors -------------------------------------------------------------------
@@ -182,8 +183,9 @@ def mix(style, structure, letter, model, grid, out, force):
               help="Network + refinement passes; each after the first shows the network "
                    "the image with the last curves filled in, and each refines against "
                    "the image with that prediction put in where ink is missing.")
+@shifts_option
 @handle_errors
-def repair(images, out, letter, model, force, refine_steps, passes):
+def repair(images, out, letter, model, force, refine_steps, passes, shifts):
     """Vectorise noisy, broken or partly missing glyph images from the learned prior.
 
     For each IMAGE writes OUT/<stem>.svg, OUT/<stem>.json (image pixel coordinates) and
@@ -199,7 +201,7 @@ def repair(images, out, letter, model, force, refine_steps, passes):
                  f"(give a folder)")
         out, stem = out.parent, out.stem
     check_out_dir(out)
-    pred = Predictor(model)
+    pred = Predictor(model, shifts=int(shifts))
     failures = 0
     from tqdm import tqdm
     bar = tqdm(total=len(images), unit="image", file=sys.stderr, desc="repair",

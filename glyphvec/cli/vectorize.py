@@ -7,7 +7,8 @@ from pathlib import Path
 
 import click
 
-from glyphvec.cli.common import Ctx, check_out_dir, fail, handle_errors, log, parse_letters
+from glyphvec.cli.common import (Ctx, check_out_dir, fail, handle_errors, log, parse_letters,
+                                 shifts_option)
 
 
 # -- vectorize ---------------------------------------------------------------------------
@@ -32,9 +33,10 @@ from glyphvec.cli.common import Ctx, check_out_dir, fail, handle_errors, log, pa
               help="Adaptive: split curves until each is within PX pixels (at 128²).")
 @click.option("--format", "formats", default="svg,ufo,json", show_default=True,
               help="Any of svg,ufo,json,ttf,otf (images: svg and json).")
+@shifts_option
 @handle_errors
 def vectorize(inputs, out, letters, letter, model, device, font_number, location, invert,
-              force, jobs, refine_steps, no_refine, max_error, formats):
+              force, jobs, refine_steps, no_refine, max_error, formats, shifts):
     """Vectorise fonts, folders of fonts, or glyph images."""
     from glyphvec.inputs.fonts import parse_location
     from glyphvec.apps.vectorize import FORMATS, VectorizeOptions, classify_inputs, run_batch
@@ -51,7 +53,7 @@ def vectorize(inputs, out, letters, letter, model, device, font_number, location
                             font_number=font_number, location=parse_location(location),
                             invert=invert, force=force,
                             refine_steps=0 if no_refine else refine_steps,
-                            max_error=max_error, formats=fmts)
+                            max_error=max_error, formats=fmts, shifts=int(shifts))
     if no_refine and max_error:
         raise click.UsageError("--max-error refines; it cannot go with --no-refine")
     from tqdm import tqdm
@@ -101,8 +103,9 @@ def vectorize(inputs, out, letters, letter, model, device, font_number, location
 @click.option("--no-refine", is_flag=True, help="Score the raw network output.")
 @click.option("--max-error", default=None, type=click.FloatRange(min=0.01),
               help="Adaptive, as vectorize.")
+@shifts_option
 def eval_cmd(fonts, model, against, letters, split, data, cls, limit, json_out, md_out,
-             device, refine_steps, no_refine, max_error):
+             device, refine_steps, no_refine, max_error, shifts):
     """Score vectorisation against the fonts' own outlines (docs/design.md, Metric)."""
     from glyphvec.apps.evaluate import evaluate, print_table, split_faces, spread
     items = [(Path(f), 0, {}, "") for f in fonts]
@@ -115,7 +118,7 @@ def eval_cmd(fonts, model, against, letters, split, data, cls, limit, json_out, 
     items = spread(items, limit)
     res = evaluate(items, model, against, parse_letters(letters) if letters else None, device,
                    log=log, refine_steps=0 if no_refine else refine_steps,
-                   max_error=max_error)
+                   max_error=max_error, shifts=int(shifts))
     print_table(res)
     from glyphvec.files import atomic_write_text
     if json_out:
