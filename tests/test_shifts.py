@@ -106,6 +106,17 @@ def test_vectorize_and_eval_take_shifts_and_the_output_records_them(tiny_model, 
         docs[n] = json.loads((out / "A.json").read_text())
     assert "shifts" not in docs["1"] and docs["5"]["shifts"] == 5
     assert docs["1"]["glyphs"][0]["pixels"] != docs["5"]["glyphs"][0]["pixels"]
+    Image.fromarray(img[:, ::-1].copy()).save(tmp_path / "B.png")  # worker processes too
+    r = cli_run("-q", "vectorize", tmp_path / "A.png", tmp_path / "B.png", "--letter", "A",
+                "--model", tiny_model, "--no-refine", "--shifts", "5", "--jobs", "2", "-o",
+                tmp_path / "jobs")
+    assert r.exit_code == 0, r.output
+    for stem in "AB":
+        assert json.loads((tmp_path / "jobs" / f"{stem}.json").read_text())["shifts"] == 5
+    got = json.loads((tmp_path / "jobs" / "A.json").read_text())["glyphs"][0]["pixels"]
+    want = docs["5"]["glyphs"][0]["pixels"]  # the same moves in a worker (one thread)
+    assert [len(c) for c in got] == [len(c) for c in want]
+    assert all(np.allclose(g, w, atol=1e-3) for g, w in zip(got, want))
     r = cli_run("-q", "eval", quad_font, "--model", tiny_model, "--no-refine", "--shifts", "3",
                 "--json", tmp_path / "e.json")
     assert r.exit_code == 0, r.output
