@@ -18,7 +18,7 @@ def test_shifted_moves_ink_along_x_and_y_and_nothing_wraps_around():
     r[1, 5, 7] = 0.5  # the last row and column
     s = shifted(r, 2, -1)
     assert s[0, 1, 5] == 1.0 and s[0].sum() == 1.0
-    assert s[1].sum() == 0.0  # moved off the bottom-right edge... and back in nowhere
+    assert s[1].sum() == 0.0  # moved past the right edge: gone, not wrapped to the left
     s = shifted(r, -1, 0)
     assert s[1, 5, 6] == 0.5 and s[0, 2, 2] == 1.0 and s.sum() == 1.5
     assert (shifted(r, 0, 0) == r).all()

@@ -16,7 +16,7 @@ DEFAULT_MODEL = Path(__file__).resolve().parent.parent / "weights" / "default.sa
 #: Only along x: the frame puts a capital's top and bottom (its longer side) at the same
 #: rows in every training picture, and a picture moved along y loses corners (on the 10
 #: held-out sans, 52 % of them on a point → 46 % for five moves along y, 54.5 % along x);
-#: moves of three pixels and more are further (docs/accuracy.md, Shifts).
+#: adding moves of three pixels and more makes the mean further (docs/accuracy.md, Shifts).
 SHIFTS = {1: ((0, 0),),
           3: ((0, 0), (-1, 0), (1, 0)),
           5: ((0, 0), (-1, 0), (1, 0), (-2, 0), (2, 0))}
