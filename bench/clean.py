@@ -25,7 +25,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
-from glyphvec.apps.predict import Predictor  # noqa: E402
+from glyphvec.apps.predict import SHIFTS, Predictor  # noqa: E402
 from glyphvec.apps.refine import polishes, refined  # noqa: E402
 from glyphvec.apps.vectorize import written_outline  # noqa: E402
 from glyphvec.constants import RES  # noqa: E402
@@ -69,7 +69,7 @@ def run() -> None:
                     help="which rows, comma-separated (network alone is the fastest)")
     ap.add_argument("--problems", action="store_true",
                     help="list each glyph that is not clean (output, face, letter, why)")
-    ap.add_argument("--shifts", type=int, default=1, choices=(1, 3, 5),
+    ap.add_argument("--shifts", type=int, default=1, choices=sorted(SHIFTS),
                     help="the network on the picture moved by whole pixels, averaged "
                          "(vectorize --shifts)")
     args = ap.parse_args()

@@ -30,7 +30,7 @@ from PIL import Image, ImageFilter
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
-from glyphvec.apps.predict import Predictor  # noqa: E402
+from glyphvec.apps.predict import SHIFTS, Predictor  # noqa: E402
 from glyphvec.apps.vectorize import vectorize_image  # noqa: E402
 from glyphvec.errors import GlyphvecError  # noqa: E402
 from glyphvec.geometry.metrics import chamfer_px, iou  # noqa: E402
@@ -109,7 +109,7 @@ def main() -> None:
     ap.add_argument("--no-refine", action="store_true", help="what --no-refine writes")
     ap.add_argument("--refine-steps", type=int, default=None)
     ap.add_argument("--json", action="store_true")
-    ap.add_argument("--shifts", type=int, default=1, choices=(1, 3, 5),
+    ap.add_argument("--shifts", type=int, default=1, choices=sorted(SHIFTS),
                     help="the network on the picture moved by whole pixels, averaged "
                          "(vectorize --shifts)")
     args = ap.parse_args()

@@ -28,6 +28,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from accuracy import face_args, faces_from, potrace_outline  # noqa: E402
+from glyphvec.apps.predict import SHIFTS  # noqa: E402
 from glyphvec.inputs.fonts import FontSource  # noqa: E402
 from glyphvec.geometry.metrics import score  # noqa: E402
 from glyphvec.inputs.canvas import sample_glyph  # noqa: E402
@@ -173,7 +174,7 @@ def main():
     ap.add_argument("--combined", action="store_true",
                     help="the combined corruptions and the synthetic scans instead "
                          "(salt-pepper, erase+salt-pepper, blur+specks, cut+noise, scan)")
-    ap.add_argument("--shifts", type=int, default=1, choices=(1, 3, 5),
+    ap.add_argument("--shifts", type=int, default=1, choices=sorted(SHIFTS),
                     help="the network on the picture moved by whole pixels, averaged "
                          "(vectorize --shifts)")
     args = ap.parse_args()

@@ -110,7 +110,7 @@ class Predictor:
         R = r.shape[-1]
         x = shifted(r, dx, dy) if dx or dy else r
         with torch.no_grad():
-            o = self.model(torch.from_numpy(np.ascontiguousarray(x))[:, None].to(self.device),
+            o = self.model(torch.from_numpy(x)[:, None].to(self.device),
                            li.to(self.device), local=local)
         pts = o["points"].cpu().numpy().astype(np.float64)
         pts = pts - np.array([dx, dy], np.float64) / R

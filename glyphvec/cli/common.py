@@ -14,9 +14,11 @@ from glyphvec.constants import ALPHABET
 DEFAULT_LETTERS = ALPHABET
 
 #: ``--shifts`` of the commands that run the network on pictures (``vectorize``, ``eval``,
-#: ``repair``): glyphvec.apps.predict.SHIFTS; the value comes as a string ("1", "3", "5")
+#: ``repair``): a key of glyphvec.apps.predict.SHIFTS (not imported here: no torch or
+#: numpy for ``--help``), given to the command as an int
 shifts_option = click.option(
     "--shifts", default="1", show_default=True, type=click.Choice(["1", "3", "5"]),
+    callback=lambda ctx, param, value: int(value),
     help="Run the network on the picture moved by whole pixels along x (3: by one each way; "
          "5: by one and two) and average its curves: closer network curves for as many "
          "times its time (docs/accuracy.md, Shifts).")

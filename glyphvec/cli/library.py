@@ -201,7 +201,7 @@ def repair(images, out, letter, model, force, refine_steps, passes, shifts):
                  f"(give a folder)")
         out, stem = out.parent, out.stem
     check_out_dir(out)
-    pred = Predictor(model, shifts=int(shifts))
+    pred = Predictor(model, shifts=shifts)
     failures = 0
     from tqdm import tqdm
     bar = tqdm(total=len(images), unit="image", file=sys.stderr, desc="repair",

@@ -53,7 +53,7 @@ def vectorize(inputs, out, letters, letter, model, device, font_number, location
                             font_number=font_number, location=parse_location(location),
                             invert=invert, force=force,
                             refine_steps=0 if no_refine else refine_steps,
-                            max_error=max_error, formats=fmts, shifts=int(shifts))
+                            max_error=max_error, formats=fmts, shifts=shifts)
     if no_refine and max_error:
         raise click.UsageError("--max-error refines; it cannot go with --no-refine")
     from tqdm import tqdm
@@ -118,7 +118,7 @@ def eval_cmd(fonts, model, against, letters, split, data, cls, limit, json_out, 
     items = spread(items, limit)
     res = evaluate(items, model, against, parse_letters(letters) if letters else None, device,
                    log=log, refine_steps=0 if no_refine else refine_steps,
-                   max_error=max_error, shifts=int(shifts))
+                   max_error=max_error, shifts=shifts)
     print_table(res)
     from glyphvec.files import atomic_write_text
     if json_out:
