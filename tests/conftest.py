@@ -307,6 +307,31 @@ def stroke_data(tmp_path_factory):
 
 
 @pytest.fixture(scope="session")
+def hollow_data(tmp_path_factory):
+    """A dataset of two thin training faces, walls 20 units wide: "Thin Frames", whose
+    letters are rectangle frames (hollow: the ink a ring round the letter's shape), and
+    "Thin Bars", whose letters are three solid bars of the frames' heights."""
+    src = tmp_path_factory.mktemp("hollow")
+    sizes = dict(zip(TINY_LETTERS, [(600, 700), (500, 700), (650, 650), (550, 700),
+                                    (700, 700)]))
+
+    def bars(pen, w, h):
+        for x in (50, 50 + (w - 20) // 2, 50 + w - 20):
+            draw_box(pen, x, 0, x + 20, h)
+    faces = {"Thin Frames": lambda w, h: (lambda p: draw_frame(p, 50, 0, 50 + w, h, 20)),
+             "Thin Bars": lambda w, h: (lambda p: bars(p, w, h))}
+    for family, make in faces.items():
+        glyphs = {ch: make(w, h) for ch, (w, h) in sizes.items()}
+        fb = _ttf(glyphs, {ord(ch): ch for ch in sizes}, family=family)
+        fb.save(str(src / f"{family.replace(' ', '')}.ttf"))
+    d = tmp_path_factory.mktemp("data") / "hollow"
+    r = cli_run("-q", "dataset", "build", src, "-o", d, "--letters", TINY_LETTERS,
+                "--field-res", "32")
+    assert r.exit_code == 0, r.output
+    return d
+
+
+@pytest.fixture(scope="session")
 def tiny_model(tiny_data, tmp_path_factory):
     out = tmp_path_factory.mktemp("run")
     assert tiny_train(tiny_data, out, 2).exit_code == 0

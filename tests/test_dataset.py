@@ -92,3 +92,20 @@ def test_face_stroke_px_reads_each_faces_wall_width(stroke_data):
     thin, bold = float(by["Thin Frames"][0]), float(by["Bold Frames"][0])
     assert 1.0 < thin < 4.0 and bold > 8.0
     assert abs(bold / thin - 6.0) < 1.5
+
+
+def test_face_hollow_ratio_tells_hollow_faces_from_thin_ones(hollow_data):
+    """Frames and bars with walls of the same width both read thin; with the rasters'
+    holes filled the bars read the same and the frames as wide as the letters are."""
+    from glyphvec.model.dataset import GlyphData
+    data = GlyphData(hollow_data, "train")
+    face = data.row_faces()
+    family = np.array([data.faces[int(f)]["family"] for f in face])
+    width, ratio = data.face_stroke_px(), data.face_hollow_ratio()
+    assert (width < 4.0).all()
+    assert np.allclose(ratio[family == "Thin Bars"], 1.0)
+    assert (ratio[family == "Thin Frames"] > 5.0).all()
+    # measured where asked only, the faces' values unchanged
+    where = family == "Thin Frames"
+    part = data.face_hollow_ratio(where=where)
+    assert np.isnan(part[~where]).all() and np.array_equal(part[where], ratio[where])

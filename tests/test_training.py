@@ -1004,3 +1004,25 @@ def test_thin_repeat_training_resumes_exactly_and_draws_otherwise(stroke_data, t
     r = _train(stroke_data, tmp_path / "d", 2, "--thin-px", "6")
     assert r.exit_code == 2 and "--thin-repeat" in r.output
     assert not (tmp_path / "d").exists()
+
+
+def test_thin_hollow_leaves_hollow_faces_out_of_the_thin_repeat(hollow_data, tmp_path):
+    from glyphvec.model.dataset import GlyphData
+    from glyphvec.model.training import draw_pool, thin_rows
+    data = GlyphData(hollow_data, "train")
+    family = np.array([data.faces[int(f)]["family"] for f in data.row_faces()])
+    bars = family == "Thin Bars"
+    assert thin_rows(data, 4.0).all()  # both read thin by their strokes
+    assert np.array_equal(thin_rows(data, 4.0, 2.0), bars)
+    pool, counts, n_thin = draw_pool(data, 3, 4.0, {}, 2.0)
+    assert n_thin == bars.sum() and np.array_equal(counts, np.where(bars, 3, 1))
+    assert np.array_equal(np.bincount(pool, minlength=len(data)), counts)
+    # the option: kept on resume, refused without --thin-repeat
+    a, b, c = (tmp_path / n for n in "abc")
+    saved = _resumed_as_whole(hollow_data, a, b, 4, "--thin-repeat", "3", "--thin-hollow", "2")
+    assert saved["thin_hollow"] == 2
+    assert _train(hollow_data, c, 4, "--thin-repeat", "3").exit_code == 0
+    assert not _same_weights(a, c)  # another pool, so another data order
+    r = _train(hollow_data, tmp_path / "d", 2, "--thin-hollow", "2")
+    assert r.exit_code == 2 and "--thin-repeat" in r.output
+    assert not (tmp_path / "d").exists()

@@ -127,6 +127,10 @@ def _given_on_command_line(given: dict, renames: dict) -> dict:
               "the raster) this many times an epoch.")
 @click.option("--thin-px", default=4.0, show_default=True, type=click.FloatRange(0),
               help="With --thin-repeat: the stroke width below which a face is thin.")
+@click.option("--thin-hollow", default=0.0, show_default=True, type=click.FloatRange(0),
+              help="With --thin-repeat: a face whose stroke reads more than this many times "
+              "wider with its letters' holes filled is hollow, inline or ruled, not thin, "
+              "and is drawn once (2 parts them in corpus-v1; 0: not looked at).")
 @click.option("--class-repeat", "class_repeat", multiple=True, metavar="CLASS=K",
               help="Draw the glyphs of faces of this class (the corpus lists' class: "
               "sans-serif, serif, monospace, ...) K times an epoch; may be given again for "
@@ -165,7 +169,7 @@ def train(data, out, steps, batch, lr, loss, no_surface, alignment, templates, c
           passes, recipe, init, template_alpha, hidden, second, freeze_first, local, local_patch,
           local_far, local_neighbours, local_mid, local_mid_other, local_mid_maps,
           local_mid_other_maps, local_hidden, order_weight, fold_weight, iou_weight, thin_repeat,
-          thin_px, class_repeat):
+          thin_px, thin_hollow, class_repeat):
     """Train the predictor (also under torchrun --nproc_per_node=N)."""
     from glyphvec.model.checkpoint import resumed_settings
     from glyphvec.model.network import ModelConfig
@@ -203,9 +207,10 @@ def train(data, out, steps, batch, lr, loss, no_surface, alignment, templates, c
     if local and passes != 1:
         raise click.UsageError("--local is a correction of a one-pass model: not with "
                                "--passes 2")
-    if "thin_px" in given and thin_repeat == 1:
-        raise click.UsageError("--thin-px says which faces --thin-repeat draws again: give "
-                               "--thin-repeat 2 or more")
+    for flag in ("thin_px", "thin_hollow"):
+        if flag in given and thin_repeat == 1:
+            raise click.UsageError(f"--{flag.replace('_', '-')} says which faces "
+                                   f"--thin-repeat draws again: give --thin-repeat 2 or more")
     repeats = {}
     for item in class_repeat:
         name, _, k = item.rpartition("=")
@@ -254,7 +259,8 @@ def train(data, out, steps, batch, lr, loss, no_surface, alignment, templates, c
                   distill_weight=distill_weight, template_alpha=template_alpha,
                   init=str(init) if init else "", freeze_first=freeze_first,
                   order_weight=order_weight, fold_weight=fold_weight, iou_weight=iou_weight,
-                  thin_repeat=thin_repeat, thin_px=thin_px, class_repeat=repeats)
+                  thin_repeat=thin_repeat, thin_px=thin_px, thin_hollow=thin_hollow,
+                  class_repeat=repeats)
     if precision:
         fields["precision"] = precision
     if recipe == "shipped":
@@ -265,7 +271,7 @@ def train(data, out, steps, batch, lr, loss, no_surface, alignment, templates, c
         # --steps, another --lr or --time-limit); the model, seed and template schedule
         # cannot change
         fixed = {"seed", "template_hold", "template_decay", "template_alpha", "freeze_first",
-                 "thin_repeat", "thin_px", "class_repeat"}  # the data order
+                 "thin_repeat", "thin_px", "thin_hollow", "class_repeat"}  # the data order
         explicit = _given_on_command_line(
             {k: v for k, v in fields.items() if k not in fixed},
             {"time_limit": "time_limit_min", "no_surface": "surface",

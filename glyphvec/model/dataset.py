@@ -340,14 +340,29 @@ class GlyphData:
             self._faces_of_rows = face
         return self._faces_of_rows
 
-    def face_stroke_px(self) -> np.ndarray:
+    def face_stroke_px(self, fill_holes: bool = False,
+                       where: np.ndarray | None = None) -> np.ndarray:
         """Per row, its face's stroke width in raster pixels: the median over the face's
         glyphs in this split of 2 · ink area / ink boundary length (the raster at half ink;
         a stroke of width w and length L has area wL and a boundary 2L long). The boundary
-        is counted in pixel edges, so a diagonal stroke reads a little thin."""
-        width = np.empty(len(self.rows))
+        is counted in pixel edges, so a diagonal stroke reads a little thin.
+
+        ``fill_holes``: the same on each raster with its holes filled (scipy's
+        ``binary_fill_holes``).  A letter without a counter reads the same; a hollow
+        (outline, inline) face's letters, whose ink is a thin ring round the letter's
+        shape, read as thick as the letter is (:meth:`face_hollow_ratio`).  ``where``: a
+        mask of the rows to measure (whole faces); the others are NaN."""
+        from scipy.ndimage import binary_fill_holes
+        width = np.full(len(self.rows), np.nan)
         for sh, at, r in self._row_shards():
+            if where is not None:
+                keep = where[at]
+                at, r = at[keep], r[keep]
+                if not len(at):
+                    continue
             ink = np.asarray(sh["raster"][r]) > 127
+            if fill_holes:
+                ink = np.stack([binary_fill_holes(x) for x in ink])
             area = ink.sum((1, 2))
             edge = ((ink[:, 1:, :] != ink[:, :-1, :]).sum((1, 2))
                     + (ink[:, :, 1:] != ink[:, :, :-1]).sum((1, 2))
@@ -355,12 +370,21 @@ class GlyphData:
                     + ink[:, :, 0].sum(1) + ink[:, :, -1].sum(1))
             width[at] = 2 * area / np.maximum(edge, 1)
         face = self.row_faces()
-        out = np.empty_like(width)
+        out = np.full_like(width, np.nan)
         order = np.argsort(face, kind="stable")
         cuts = np.nonzero(np.diff(face[order]))[0] + 1
         for group in np.split(order, cuts):
-            out[group] = np.median(width[group])
+            if not np.isnan(width[group]).all():
+                out[group] = np.nanmedian(width[group])
         return out
+
+    def face_hollow_ratio(self, where: np.ndarray | None = None) -> np.ndarray:
+        """Per row, its face's stroke width with the rasters' holes filled over the width
+        as it is (:meth:`face_stroke_px`): about 1 for a face of solid strokes, thin or
+        bold (a counter filled moves the median letter little), 2.5–50 in corpus-v1 for
+        hollow, inline and ruled faces, whose rings and rules read as thin strokes.
+        ``where`` as there (NaN elsewhere)."""
+        return self.face_stroke_px(True, where) / self.face_stroke_px(False, where)
 
     def face_class(self) -> np.ndarray:
         """Per row, its face's class as ``faces.json`` has it (the corpus list's "class":

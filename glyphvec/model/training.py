@@ -77,6 +77,9 @@ class TrainConfig:
     thin_repeat: int = 1  # each epoch draws the glyphs of thin faces (a face's median stroke
     # under `thin_px` pixels of the raster, GlyphData.face_stroke_px) this many times; 1: once
     thin_px: float = 4.0
+    thin_hollow: float = 0.0  # with thin_repeat: a thin face whose stroke reads more than
+    # this many times wider with the rasters' holes filled (GlyphData.face_hollow_ratio) is
+    # hollow, inline or ruled, not thin, and is drawn once; 0: every thin face repeated
     class_repeat: dict = field(default_factory=dict)  # {face class: K}: each epoch draws
     # the glyphs of faces of that class (faces.json's, GlyphData.face_class) K times, on top
     # of `thin_repeat` (a thin face of such a class K × thin_repeat times); {}: none
@@ -135,18 +138,29 @@ class Batches(Sampler):
         return collate([self.data.get(int(i)) for i in super().next()])
 
 
-def thin_pool(data: GlyphData, repeat: int, below_px: float) -> tuple[np.ndarray | None, int]:
-    """The rows an epoch draws when thin faces' glyphs are drawn ``repeat`` times (faces
-    whose stroke, :meth:`GlyphData.face_stroke_px`, is under ``below_px``), and how many
-    rows are thin; (None, 0) with ``repeat`` 1."""
-    pool, _, n_thin = draw_pool(data, repeat, below_px, {})
+def thin_rows(data: GlyphData, below_px: float, hollow: float = 0.0) -> np.ndarray:
+    """Per row, whether its face is thin: its stroke (:meth:`GlyphData.face_stroke_px`)
+    under ``below_px``, and, with ``hollow`` > 0, its hollow ratio
+    (:meth:`GlyphData.face_hollow_ratio`) at most ``hollow``: an outline or ruled face's
+    rings and rules read thin, but its letters are not drawn with thin strokes."""
+    thin = data.face_stroke_px() < below_px
+    if hollow > 0 and thin.any():
+        thin &= data.face_hollow_ratio(where=thin) <= hollow
+    return thin
+
+
+def thin_pool(data: GlyphData, repeat: int, below_px: float,
+              hollow: float = 0.0) -> tuple[np.ndarray | None, int]:
+    """The rows an epoch draws when thin faces' glyphs (:func:`thin_rows`) are drawn
+    ``repeat`` times, and how many rows are thin; (None, 0) with ``repeat`` 1."""
+    pool, _, n_thin = draw_pool(data, repeat, below_px, {}, hollow)
     return pool, n_thin
 
 
-def draw_pool(data: GlyphData, thin_repeat: int, thin_px: float,
-              class_repeat: dict) -> tuple[np.ndarray | None, np.ndarray, int]:
+def draw_pool(data: GlyphData, thin_repeat: int, thin_px: float, class_repeat: dict,
+              thin_hollow: float = 0.0) -> tuple[np.ndarray | None, np.ndarray, int]:
     """The rows an epoch draws, how many times each row is in it, and how many rows are of
-    thin faces: a thin face's glyphs (:func:`thin_pool`) ``thin_repeat`` times, a face of
+    thin faces: a thin face's glyphs (:func:`thin_rows`) ``thin_repeat`` times, a face of
     class ``c`` ``class_repeat[c]`` times, the two multiplied.  The pool is every row once,
     then the rows drawn at least twice, then those drawn at least three times, ...: with
     thin faces alone, the pool ``--thin-repeat`` has always drawn from.  The pool is None
@@ -156,7 +170,7 @@ def draw_pool(data: GlyphData, thin_repeat: int, thin_px: float,
     counts = np.ones(len(data), dtype=np.int64)
     n_thin = 0
     if thin_repeat > 1:
-        thin = data.face_stroke_px() < thin_px
+        thin = thin_rows(data, thin_px, thin_hollow)
         counts[thin] *= thin_repeat
         n_thin = int(thin.sum())
     if class_repeat:
@@ -410,7 +424,8 @@ def train(cfg: TrainConfig, resume: bool = False, progress: bool = True) -> dict
         model.freeze_first()
     model = model.to(device)
     opt = torch.optim.Adam([p for p in model.parameters() if p.requires_grad], lr=cfg.lr)
-    pool, _, n_thin = draw_pool(data, cfg.thin_repeat, cfg.thin_px, cfg.class_repeat)
+    pool, _, n_thin = draw_pool(data, cfg.thin_repeat, cfg.thin_px, cfg.class_repeat,
+                                cfg.thin_hollow)
     batches = Batches(data, cfg.batch, cfg.seed, rank, world, pool)
     if rank == 0:  # only once the inputs are known to be good: no empty folder on bad input
         prepare_run_dir(run)
@@ -427,8 +442,11 @@ def train(cfg: TrainConfig, resume: bool = False, progress: bool = True) -> dict
               f"{n_params(model)} parameters, device {device}, world {world}, "
               f"from step {step}", file=sys.stderr, flush=True)
         if cfg.thin_repeat > 1:
+            hollow = (f" (not hollow: filled {cfg.thin_hollow:g}× wider at most)"
+                      if cfg.thin_hollow > 0 else "")
             print(f"glyphvec train: {n_thin} glyphs of faces with strokes under "
-                  f"{cfg.thin_px:g} px drawn {cfg.thin_repeat}× an epoch of {batches.n}",
+                  f"{cfg.thin_px:g} px{hollow} drawn {cfg.thin_repeat}× an epoch of "
+                  f"{batches.n}",
                   file=sys.stderr, flush=True)
         cls = data.face_class() if cfg.class_repeat else None
         for name, k in sorted(cfg.class_repeat.items()):
