@@ -380,9 +380,10 @@ class GlyphData:
 
     def face_hollow_ratio(self, where: np.ndarray | None = None) -> np.ndarray:
         """Per row, its face's stroke width with the rasters' holes filled over the width
-        as it is (:meth:`face_stroke_px`): about 1 for a face of solid strokes, thin or
-        bold (a counter filled moves the median letter little), 2.5–50 in corpus-v1 for
-        hollow, inline and ruled faces, whose rings and rules read as thin strokes.
+        as it is (:meth:`face_stroke_px`). Of corpus-v1's faces under 4 px, those of solid
+        strokes read 1.00–1.5 (a counter filled moves the median letter little), the
+        hollow, inline and ruled ones, whose rings and rules read as thin strokes,
+        2.09–30 (docs/training.md, thirty-ninth session).
         ``where`` as there (NaN elsewhere)."""
         return self.face_stroke_px(True, where) / self.face_stroke_px(False, where)
 
