@@ -287,23 +287,34 @@ def draw_frame(pen, x0, y0, x1, y1, wall):
     pen.closePath()
 
 
-@pytest.fixture(scope="session")
-def stroke_data(tmp_path_factory):
-    """A dataset of two training faces whose letters (TINY_LETTERS) are rectangle frames of
-    the same sizes: "Thin Frames" with walls 20 units wide, "Bold Frames" 120."""
-    src = tmp_path_factory.mktemp("frames")
-    sizes = dict(zip(TINY_LETTERS, [(600, 700), (500, 700), (650, 650), (550, 700),
-                                    (700, 700)]))
-    for family, wall in (("Thin Frames", 20), ("Bold Frames", 120)):
-        glyphs = {ch: (lambda p, w=w, h=h: draw_frame(p, 50, 0, 50 + w, h, wall))
-                  for ch, (w, h) in sizes.items()}
-        fb = _ttf(glyphs, {ord(ch): ch for ch in sizes}, family=family)
+#: the letters' sizes (width, height in font units) of the stroke datasets below
+FRAME_SIZES = dict(zip(TINY_LETTERS, [(600, 700), (500, 700), (650, 650), (550, 700),
+                                      (700, 700)]))
+
+
+def _faces_dataset(tmp_path_factory, name: str, faces: dict):
+    """A dataset built from one font per family of ``faces`` ({family: draw(pen, w, h)}),
+    each letter of TINY_LETTERS drawn at its FRAME_SIZES size."""
+    src = tmp_path_factory.mktemp(name)
+    for family, draw in faces.items():
+        glyphs = {ch: (lambda p, w=w, h=h, draw=draw: draw(p, w, h))
+                  for ch, (w, h) in FRAME_SIZES.items()}
+        fb = _ttf(glyphs, {ord(ch): ch for ch in FRAME_SIZES}, family=family)
         fb.save(str(src / f"{family.replace(' ', '')}.ttf"))
-    d = tmp_path_factory.mktemp("data") / "frames"
+    d = tmp_path_factory.mktemp("data") / name
     r = cli_run("-q", "dataset", "build", src, "-o", d, "--letters", TINY_LETTERS,
                 "--field-res", "32")
     assert r.exit_code == 0, r.output
     return d
+
+
+@pytest.fixture(scope="session")
+def stroke_data(tmp_path_factory):
+    """A dataset of two training faces whose letters (TINY_LETTERS) are rectangle frames of
+    the same sizes: "Thin Frames" with walls 20 units wide, "Bold Frames" 120."""
+    return _faces_dataset(tmp_path_factory, "frames", {
+        family: (lambda p, w, h, wall=wall: draw_frame(p, 50, 0, 50 + w, h, wall))
+        for family, wall in (("Thin Frames", 20), ("Bold Frames", 120))})
 
 
 @pytest.fixture(scope="session")
@@ -311,24 +322,12 @@ def hollow_data(tmp_path_factory):
     """A dataset of two thin training faces, walls 20 units wide: "Thin Frames", whose
     letters are rectangle frames (hollow: the ink a ring round the letter's shape), and
     "Thin Bars", whose letters are three solid bars of the frames' heights."""
-    src = tmp_path_factory.mktemp("hollow")
-    sizes = dict(zip(TINY_LETTERS, [(600, 700), (500, 700), (650, 650), (550, 700),
-                                    (700, 700)]))
-
     def bars(pen, w, h):
         for x in (50, 50 + (w - 20) // 2, 50 + w - 20):
             draw_box(pen, x, 0, x + 20, h)
-    faces = {"Thin Frames": lambda w, h: (lambda p: draw_frame(p, 50, 0, 50 + w, h, 20)),
-             "Thin Bars": lambda w, h: (lambda p: bars(p, w, h))}
-    for family, make in faces.items():
-        glyphs = {ch: make(w, h) for ch, (w, h) in sizes.items()}
-        fb = _ttf(glyphs, {ord(ch): ch for ch in sizes}, family=family)
-        fb.save(str(src / f"{family.replace(' ', '')}.ttf"))
-    d = tmp_path_factory.mktemp("data") / "hollow"
-    r = cli_run("-q", "dataset", "build", src, "-o", d, "--letters", TINY_LETTERS,
-                "--field-res", "32")
-    assert r.exit_code == 0, r.output
-    return d
+    return _faces_dataset(tmp_path_factory, "hollow", {
+        "Thin Frames": lambda p, w, h: draw_frame(p, 50, 0, 50 + w, h, 20),
+        "Thin Bars": bars})
 
 
 @pytest.fixture(scope="session")
