@@ -5,21 +5,10 @@ from pathlib import Path
 
 import numpy as np
 
+from glyphvec.constants import SHIFTS
 from glyphvec.geometry.curves import CurveSet, Topology
 
 DEFAULT_MODEL = Path(__file__).resolve().parent.parent / "weights" / "default.safetensors"
-
-#: ``shifts``: the whole-pixel moves (x, y) of the picture the network is run on.  Its
-#: points are moved back by as much and averaged (the same curve is the same part of the
-#: letter in each, so they can be): the network is not quite shift-invariant (its stride-2
-#: layers see each move at another phase), and the mean is closer than any one of them.
-#: Only along x: the frame puts a capital's top and bottom (its longer side) at the same
-#: rows in every training picture, and a picture moved along y loses corners (on the 10
-#: held-out sans, 52 % of them on a point → 46 % for five moves along y, 54.5 % along x);
-#: adding moves of three pixels and more makes the mean further (docs/accuracy.md, Shifts).
-SHIFTS = {1: ((0, 0),),
-          3: ((0, 0), (-1, 0), (1, 0)),
-          5: ((0, 0), (-1, 0), (1, 0), (-2, 0), (2, 0))}
 
 
 def shifted(r: np.ndarray, dx: int, dy: int) -> np.ndarray:

@@ -212,5 +212,4 @@ def run_batch(items, opts: VectorizeOptions, jobs: int = 1):
     from glyphvec.apps.predict import Predictor
     from glyphvec.apps.workers import map_inputs
     pred = Predictor(opts.model, opts.device, shifts=opts.shifts)
-    yield from map_inputs(_one, items, pred, opts.model, opts.device, opts, jobs,
-                          shifts=opts.shifts)
+    yield from map_inputs(_one, items, pred, opts.model, opts.device, opts, jobs)

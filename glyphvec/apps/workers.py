@@ -19,13 +19,14 @@ def _call(fn, extra, item):
     return fn(_state["pred"], extra, item)
 
 
-def map_inputs(fn, items, pred, model, device, extra, jobs: int = 1, shifts: int = 1):
+def map_inputs(fn, items, pred, model, device, extra, jobs: int = 1):
     """Yield ``fn(pred, extra, item)`` for each of ``items``, in order.  ``pred`` is this
     process's predictor (loaded by the caller, before any input is read, so a missing model
     is one error, not one per input); with ``jobs`` > 1 and more than one item the work goes
     to a pool of processes that load ``model`` on ``device`` themselves.  ``fn`` must be a
     module-level function (it is sent to the workers); closing the generator ends the pool.
-    ``shifts``: the workers' predictors' (:data:`glyphvec.apps.predict.SHIFTS`)."""
+    The workers' predictors run the network on as many moves of each picture as ``pred``
+    (``pred.shifts``)."""
     items = list(items)
     if jobs <= 1 or len(items) <= 1:
         for it in items:
@@ -33,5 +34,5 @@ def map_inputs(fn, items, pred, model, device, extra, jobs: int = 1, shifts: int
         return
     import multiprocessing as mp
     with mp.get_context("spawn").Pool(jobs, initializer=_init,
-                                      initargs=(model, device, shifts)) as pool:
+                                      initargs=(model, device, pred.shifts)) as pool:
         yield from pool.imap(functools.partial(_call, fn, extra), items)

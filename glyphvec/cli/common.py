@@ -9,15 +9,15 @@ from typing import NoReturn
 
 import click
 
-from glyphvec.constants import ALPHABET
+from glyphvec.constants import ALPHABET, SHIFTS
 
 DEFAULT_LETTERS = ALPHABET
 
 #: ``--shifts`` of the commands that run the network on pictures (``vectorize``, ``eval``,
-#: ``repair``): a key of glyphvec.apps.predict.SHIFTS (not imported here: no torch or
-#: numpy for ``--help``), given to the command as an int
+#: ``repair``): a key of :data:`glyphvec.constants.SHIFTS`, given to the command as an int
 shifts_option = click.option(
-    "--shifts", default="1", show_default=True, type=click.Choice(["1", "3", "5"]),
+    "--shifts", default="1", show_default=True,
+    type=click.Choice([str(k) for k in sorted(SHIFTS)]),
     callback=lambda ctx, param, value: int(value),
     help="Run the network on the picture moved by whole pixels along x (3: by one each way; "
          "5: by one and two) and average its curves: closer network curves for as many "
