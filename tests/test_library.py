@@ -190,3 +190,12 @@ def test_an_index_of_another_model_is_warned_about_and_not_added_to(index, fonts
     line = r.output.strip().splitlines()[-1]
     assert str(copy) in line and tiny_model.name in line and "--model" in line
     assert copy.read_bytes() == before and not copy.with_name("other.gvidx.partial").exists()
+    # the refused run closed its progress bar: one left open stays in tqdm's list of bars,
+    # and a batch run after it in the same process (a script, a notebook) lost its error
+    # lines under it
+    bad = tmp_path / "cut.ttf"
+    bad.write_bytes(q.read_bytes()[:200])
+    r = run("vectorize", bad, q, "-o", tmp_path / "v", "--model", tiny_model, "--no-refine")
+    assert r.exit_code == 1 and (tmp_path / "v" / "Quad-Regular.ufo").is_dir()
+    errs = [ln for ln in r.stderr.splitlines() if ln.startswith("glyphvec: error")]
+    assert len(errs) == 1 and str(bad) in errs[0], r.stderr

@@ -32,13 +32,15 @@ def index_cmd(inputs, out, add, force, letters, model, device, jobs):
     if out.exists() and force and not add:
         out.unlink()
     from tqdm import tqdm
-    bar = tqdm(unit="face", file=sys.stderr, desc="index", disable=Ctx.quiet, delay=1.0)
-    def total(n):
-        bar.total = n
-        bar.refresh()
-    r = build_index(inputs, out, model, device, parse_letters(letters) if letters else None,
-                    add, jobs, progress=bar.update, log=log, on_total=total)
-    bar.close()
+    # closed however build_index ends, so an error's line starts a line of its own
+    with tqdm(unit="face", file=sys.stderr, desc="index", disable=Ctx.quiet,
+              delay=1.0) as bar:
+        def total(n):
+            bar.total = n
+            bar.refresh()
+        r = build_index(inputs, out, model, device,
+                        parse_letters(letters) if letters else None, add, jobs,
+                        progress=bar.update, log=log, on_total=total)
     for msg in r["failed"]:
         log(f"glyphvec: warning: {msg}")
     log(f"indexed {r['glyphs']} glyphs from {r['faces']} faces into {out} "
@@ -204,18 +206,17 @@ def repair(images, out, letter, model, force, refine_steps, passes, shifts):
     pred = Predictor(model, shifts=shifts)
     failures = 0
     from tqdm import tqdm
-    bar = tqdm(total=len(images), unit="image", file=sys.stderr, desc="repair",
-               disable=Ctx.quiet or len(images) < 2)
-    for p in images:
-        try:
-            repair_image(pred, p, out, letter, force, steps=refine_steps, passes=passes,
-                         log=None if Ctx.quiet else lambda m: bar.write(m, file=sys.stderr),
-                         stem=stem)
-        except (GlyphvecError, OSError) as e:
-            failures += 1
-            bar.write(f"glyphvec: error: {e}", file=sys.stderr)
-        bar.update(1)
-    bar.close()
+    with tqdm(total=len(images), unit="image", file=sys.stderr, desc="repair",
+              disable=Ctx.quiet or len(images) < 2) as bar:
+        for p in images:
+            try:
+                repair_image(pred, p, out, letter, force, steps=refine_steps, passes=passes,
+                             log=None if Ctx.quiet else
+                             lambda m: bar.write(m, file=sys.stderr), stem=stem)
+            except (GlyphvecError, OSError) as e:
+                failures += 1
+                bar.write(f"glyphvec: error: {e}", file=sys.stderr)
+            bar.update(1)
     log(f"repaired {len(images) - failures} of {len(images)} images"
         + (f"; {failures} failed" if failures else ""))
     if failures:

@@ -58,23 +58,24 @@ def vectorize(inputs, out, letters, letter, model, device, font_number, location
         raise click.UsageError("--max-error refines; it cannot go with --no-refine")
     from tqdm import tqdm
     n_ok, n_glyphs, failures = 0, 0, []
-    bar = tqdm(total=len(items), unit="input", file=sys.stderr, desc="vectorize",
-               disable=Ctx.quiet or len(items) < 2)
-    for path, r, err in run_batch(items, opts, jobs):
-        bar.update(1)
-        if err:
-            failures.append(err)
-            bar.write(f"glyphvec: error: {err}", file=sys.stderr)
-            continue
-        n_ok += 1
-        n_glyphs += r["glyphs"]
-        for msg in r["failed"]:
-            bar.write(f"glyphvec: warning: {msg}", file=sys.stderr)
-        if r.get("note") and not Ctx.quiet:
-            bar.write(r["note"], file=sys.stderr)
-        if len(items) < 2:
-            log(f"{path}: {r['glyphs']} glyphs")
-    bar.close()
+    # closed however the batch ends (an error in run_batch included): a bar left open
+    # stays in tqdm's list of bars, and the next batch in this process draws under it
+    with tqdm(total=len(items), unit="input", file=sys.stderr, desc="vectorize",
+              disable=Ctx.quiet or len(items) < 2) as bar:
+        for path, r, err in run_batch(items, opts, jobs):
+            bar.update(1)
+            if err:
+                failures.append(err)
+                bar.write(f"glyphvec: error: {err}", file=sys.stderr)
+                continue
+            n_ok += 1
+            n_glyphs += r["glyphs"]
+            for msg in r["failed"]:
+                bar.write(f"glyphvec: warning: {msg}", file=sys.stderr)
+            if r.get("note") and not Ctx.quiet:
+                bar.write(r["note"], file=sys.stderr)
+            if len(items) < 2:
+                log(f"{path}: {r['glyphs']} glyphs")
     log(f"vectorised {n_glyphs} glyphs from {n_ok} of {len(items)} inputs"
         + (f"; {len(failures)} failed" if failures else ""))
     if failures:

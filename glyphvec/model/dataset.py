@@ -210,21 +210,20 @@ def build(sources, out: Path, alphabet: str, res: int = RES, field_res: int = 64
     shards = [(str(out), k, refs[i: i + SHARD_FACES], i, alphabet, res, field_res)
               for k, i in enumerate(range(0, len(refs), SHARD_FACES))]
     from tqdm import tqdm
-    bar = tqdm(total=len(shards), desc="shards", unit="shard", file=sys.stderr,
-               disable=not progress)
-    results = {}
-    if jobs > 1:
-        import multiprocessing as mp
-        with mp.get_context("spawn").Pool(jobs) as pool:
-            for k, info in pool.imap_unordered(_build_shard, shards):
+    with tqdm(total=len(shards), desc="shards", unit="shard", file=sys.stderr,
+              disable=not progress) as bar:
+        results = {}
+        if jobs > 1:
+            import multiprocessing as mp
+            with mp.get_context("spawn").Pool(jobs) as pool:
+                for k, info in pool.imap_unordered(_build_shard, shards):
+                    results[k] = info
+                    bar.update(1)
+        else:
+            for a in shards:
+                k, info = _build_shard(a)
                 results[k] = info
                 bar.update(1)
-    else:
-        for a in shards:
-            k, info = _build_shard(a)
-            results[k] = info
-            bar.update(1)
-    bar.close()
     return finalize(out, refs, len(shards))
 
 
