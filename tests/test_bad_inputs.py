@@ -141,6 +141,31 @@ def test_bad_images_in_every_image_command(case, bad_images, tiny_model, tmp_pat
     assert (tmp_path / "rep" / "A.json").exists()
 
 
+
+def _one_line(r, name):
+    """stderr is the error alone: one line naming the file."""
+    assert r.exit_code == 1 and "Traceback" not in r.output, r.output
+    lines = [ln for ln in r.stderr.splitlines() if ln.strip()]
+    assert len(lines) == 1 and lines[0].startswith("glyphvec: error: ") and name in lines[0], \
+        r.stderr
+
+
+def test_one_bad_input_is_one_line(bad, bad_images, tiny_model, tmp_path):
+    """A command given one input that cannot be read says so in one line, not that line
+    and a batch's summary of 0 of 1 inputs done; a batch still ends with its summary."""
+    f, img = bad["truncated"], bad_images["white"]
+    _one_line(run("vectorize", f, "-o", tmp_path / "v", "--model", tiny_model,
+                  "--no-refine"), f.name)
+    _one_line(run("vectorize", img, "-o", tmp_path / "v", "--model", tiny_model,
+                  "--letter", "A", "--no-refine"), img.name)
+    _one_line(run("repair", img, "-o", tmp_path / "rep", "--letter", "A", "--model",
+                  tiny_model), img.name)
+    assert not (tmp_path / "v").exists() or not any((tmp_path / "v").iterdir())
+    r = run("vectorize", f, img, "-o", tmp_path / "v", "--model", tiny_model, "--letter",
+            "A", "--no-refine")
+    assert r.exit_code == 1 and r.stderr.strip().splitlines()[-1].endswith(
+        "from 0 of 2 inputs; 2 failed"), r.stderr
+
 def test_sixteen_bit_png_is_read(tiny_model, tmp_path):
     from glyphvec.inputs.images import read_ink
     p = _png16(tmp_path / "grey16.png")

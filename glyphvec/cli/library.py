@@ -217,8 +217,9 @@ def repair(images, out, letter, model, force, refine_steps, passes, shifts):
                 failures += 1
                 bar.write(f"glyphvec: error: {e}", file=sys.stderr)
             bar.update(1)
-    log(f"repaired {len(images) - failures} of {len(images)} images"
-        + (f"; {failures} failed" if failures else ""))
+    if len(images) > 1 or not failures:  # one image that failed: its error says it all
+        log(f"repaired {len(images) - failures} of {len(images)} images"
+            + (f"; {failures} failed" if failures else ""))
     if failures:
         sys.exit(1)
 

@@ -75,9 +75,10 @@ def vectorize(inputs, out, letters, letter, model, device, font_number, location
             if r.get("note") and not Ctx.quiet:
                 bar.write(r["note"], file=sys.stderr)
             if len(items) < 2:
-                log(f"{path}: {r['glyphs']} glyphs")
-    log(f"vectorised {n_glyphs} glyphs from {n_ok} of {len(items)} inputs"
-        + (f"; {len(failures)} failed" if failures else ""))
+                log(f"{path}: {r['glyphs']} glyph{'' if r['glyphs'] == 1 else 's'}")
+    if len(items) > 1:  # one input: its own line (or its error) says it all
+        log(f"vectorised {n_glyphs} glyphs from {n_ok} of {len(items)} inputs"
+            + (f"; {len(failures)} failed" if failures else ""))
     if failures:
         sys.exit(1)
 
