@@ -141,7 +141,6 @@ def test_bad_images_in_every_image_command(case, bad_images, tiny_model, tmp_pat
     assert (tmp_path / "rep" / "A.json").exists()
 
 
-
 def _one_line(r, name):
     """stderr is the error alone: one line naming the file."""
     assert r.exit_code == 1 and "Traceback" not in r.output, r.output
@@ -165,6 +164,7 @@ def test_one_bad_input_is_one_line(bad, bad_images, tiny_model, tmp_path):
             "A", "--no-refine")
     assert r.exit_code == 1 and r.stderr.strip().splitlines()[-1].endswith(
         "from 0 of 2 inputs; 2 failed"), r.stderr
+
 
 def test_sixteen_bit_png_is_read(tiny_model, tmp_path):
     from glyphvec.inputs.images import read_ink
