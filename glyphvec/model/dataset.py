@@ -351,7 +351,8 @@ class GlyphData:
         (outline, inline) face's letters, whose ink is a thin ring round the letter's
         shape, read as thick as the letter is (:meth:`face_hollow_ratio`).  ``where``: a
         mask of the rows to measure (whole faces); the others are NaN."""
-        from scipy.ndimage import binary_fill_holes
+        if fill_holes:
+            from scipy.ndimage import binary_fill_holes
         width = np.full(len(self.rows), np.nan)
         for sh, at, r in self._row_shards():
             if where is not None:
@@ -377,14 +378,18 @@ class GlyphData:
                 out[group] = np.nanmedian(width[group])
         return out
 
-    def face_hollow_ratio(self, where: np.ndarray | None = None) -> np.ndarray:
+    def face_hollow_ratio(self, where: np.ndarray | None = None,
+                          plain: np.ndarray | None = None) -> np.ndarray:
         """Per row, its face's stroke width with the rasters' holes filled over the width
         as it is (:meth:`face_stroke_px`). Of corpus-v1's faces under 4 px, those of solid
         strokes read 1.00–1.5 (a counter filled moves the median letter little), the
         hollow, inline and ruled ones, whose rings and rules read as thin strokes,
         2.09–30 (docs/training.md, thirty-ninth session).
-        ``where`` as there (NaN elsewhere)."""
-        return self.face_stroke_px(True, where) / self.face_stroke_px(False, where)
+        ``where`` as there (NaN elsewhere); ``plain``: ``face_stroke_px()`` where the
+        caller has it already, so the rasters are not read for it again."""
+        if plain is None:
+            plain = self.face_stroke_px(False, where)
+        return self.face_stroke_px(True, where) / plain
 
     def face_class(self) -> np.ndarray:
         """Per row, its face's class as ``faces.json`` has it (the corpus list's "class":

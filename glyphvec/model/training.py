@@ -143,9 +143,10 @@ def thin_rows(data: GlyphData, below_px: float, hollow: float = 0.0) -> np.ndarr
     under ``below_px``, and, with ``hollow`` > 0, its hollow ratio
     (:meth:`GlyphData.face_hollow_ratio`) at most ``hollow``: an outline or ruled face's
     rings and rules read thin, but its letters are not drawn with thin strokes."""
-    thin = data.face_stroke_px() < below_px
+    width = data.face_stroke_px()
+    thin = width < below_px
     if hollow > 0 and thin.any():
-        thin &= data.face_hollow_ratio(where=thin) <= hollow
+        thin &= data.face_hollow_ratio(where=thin, plain=width) <= hollow
     return thin
 
 
